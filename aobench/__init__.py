@@ -1,0 +1,7 @@
+"""aobench: a comparative research benchmark suite for ambient occlusion.
+
+The package root stays light (no GL, no Mitsuba at import time); import the
+stage you need: :mod:`aobench.scene`, :mod:`aobench.gbuffer`, :mod:`aobench.methods`.
+"""
+
+__version__ = "0.1.0"

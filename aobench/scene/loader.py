@@ -1,0 +1,281 @@
+"""Load a scene file: validate the YAML, build world-space triangle meshes, make the cameras."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from aobench.errors import ConfigError
+from aobench.scene import schema, shapes
+from aobench.scene.camera import Camera
+from aobench.scene.meshio import MeshFileError, read_mesh
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """One object of a scene as world-space triangles (float64), with the normals both renderers use.
+
+    ``vertex_normals`` is None for ``normals: face`` (flat shading: the geometric normal of
+    each triangle); for ``normals: vertex`` it holds unit angle-weighted vertex normals that
+    the G-buffer and Mitsuba both interpolate barycentrically.
+    """
+
+    name: str
+    shape: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    vertex_normals: np.ndarray | None = None
+    dropped_degenerate: int = 0
+    source: str | None = None
+
+    @property
+    def normals_mode(self) -> str:
+        return "face" if self.vertex_normals is None else "vertex"
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    name: str
+    path: Path | None
+    description: str
+    objects: tuple[Mesh, ...]
+    cameras: tuple[Camera, ...]
+    content_hash: str = field(default="")
+
+    def camera(self, name: str | None = None) -> Camera:
+        """The named camera, or the first one when ``name`` is None."""
+        if name is None:
+            return self.cameras[0]
+        for cam in self.cameras:
+            if cam.name == name:
+                return cam
+        raise ConfigError(
+            f"{self.path or self.name}: no camera named {name!r} (cameras: {[c.name for c in self.cameras]})"
+        )
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(len(o.faces) for o in self.objects)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        b = np.stack([o.bounds for o in self.objects])
+        return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
+
+    def summary(self) -> dict[str, Any]:
+        """What `aobench scene` prints: objects, triangle counts, bounds and cameras."""
+        return {
+            "name": self.name,
+            "path": str(self.path) if self.path else None,
+            "description": self.description,
+            "content_hash": self.content_hash,
+            "triangles": self.triangle_count,
+            "bounds": self.bounds.tolist(),
+            "objects": [
+                {
+                    "name": o.name,
+                    "shape": o.shape,
+                    "source": o.source,
+                    "triangles": len(o.faces),
+                    "vertices": len(o.vertices),
+                    "normals": o.normals_mode,
+                    "dropped_degenerate": o.dropped_degenerate,
+                    "bounds": o.bounds.tolist(),
+                }
+                for o in self.objects
+            ],
+            "cameras": [c.summary() for c in self.cameras],
+        }
+
+
+# ---------------------------------------------------------------- errors with file, line and key
+
+
+def _dotted(loc: tuple, data: Any) -> str:
+    """pydantic's error location as a dotted path (objects[2].radius), without union tags."""
+    out = ""
+    node = data
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+            node = node[part] if isinstance(node, list) and part < len(node) else None
+        elif isinstance(node, dict) and part not in node and node.get("shape") == part:
+            continue  # the discriminated union's tag, not a key of the file
+        else:
+            out += ("." if out else "") + str(part)
+            node = node.get(part) if isinstance(node, dict) else None
+    return out or "(top level)"
+
+
+def _line_of(root: yaml.Node | None, loc: tuple) -> int | None:
+    """1-based line of the YAML node at ``loc`` (the deepest one that exists)."""
+    node, line = root, None
+    for part in loc:
+        if node is None:
+            break
+        line = node.start_mark.line + 1
+        if isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            node = node.value[part] if part < len(node.value) else None
+        elif isinstance(node, yaml.MappingNode):
+            node = next((v for k, v in node.value if k.value == part), node if part != loc[-1] else None)
+        else:
+            node = None
+    if node is not None:
+        line = node.start_mark.line + 1
+    return line
+
+
+def _validation_message(path: str, exc: ValidationError, data: Any, root: yaml.Node | None) -> str:
+    lines = []
+    for err in exc.errors():
+        loc = tuple(err["loc"])
+        line = _line_of(root, loc)
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        where = f"{path}:{line}" if line else path
+        lines.append(f"{where}: {_dotted(loc, data)}: {msg}")
+    return "\n".join(lines)
+
+
+def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
+    """Read and validate a YAML file against ``model``; ConfigError names file, line and key.
+
+    Shared by scene and experiment files, so both report errors the same way.
+    """
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    text = raw.decode("utf-8", errors="replace")
+    try:
+        data = yaml.safe_load(text)
+        root = yaml.compose(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
+        raise ConfigError(f"{where}: YAML syntax error: {exc.problem or exc}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: YAML error: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
+    try:
+        return model.model_validate(data), raw
+    except ValidationError as exc:
+        raise ConfigError(_validation_message(str(path), exc, data, root)) from None
+
+
+# ---------------------------------------------------------------- geometry
+
+
+def transform_matrix(t: schema.Transform) -> np.ndarray:
+    """4x4 matrix of scale, then rotations about x, y, z (degrees), then translation."""
+    s = np.diag(np.broadcast_to(np.asarray(t.scale, dtype=np.float64), (3,)))
+    rx, ry, rz = (math.radians(a) for a in t.rotate)
+
+    def rot(axis: int, a: float) -> np.ndarray:
+        c, si = math.cos(a), math.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        r = np.eye(3)
+        r[i, i], r[i, j], r[j, i], r[j, j] = c, -si, si, c
+        return r
+
+    m = np.eye(4)
+    m[:3, :3] = rot(2, rz) @ rot(1, ry) @ rot(0, rx) @ s
+    m[:3, 3] = t.translate
+    return m
+
+
+def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np.ndarray, where: str) -> Mesh:
+    name = obj.name or f"{obj.shape}{index}"
+    if len(faces) == 0:
+        raise ConfigError(f"{where}: mesh has no faces")
+    if not np.all(np.isfinite(vertices)):
+        bad = int((~np.isfinite(vertices)).any(axis=1).sum())
+        raise ConfigError(f"{where}: mesh has {bad} vertices with NaN or infinite coordinates")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise ConfigError(f"{where}: face indices outside the {len(vertices)} vertices")
+
+    m = transform_matrix(obj.transform)
+    linear = m[:3, :3]
+    vertices = vertices @ linear.T + m[:3, 3]
+    if np.linalg.det(linear) < 0:
+        faces = faces[:, ::-1]  # a mirroring transform would turn the triangles inside out
+
+    tri = vertices[faces]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    keep = area2 > 0.0
+    dropped = int((~keep).sum())
+    faces = np.ascontiguousarray(faces[keep])
+    if len(faces) == 0:
+        raise ConfigError(f"{where}: every face of the mesh is degenerate (zero area)")
+
+    normals = None
+    if obj.normals == "vertex":
+        import trimesh
+
+        # merge exactly coincident vertices first so normals are smooth across texture seams
+        tm = trimesh.Trimesh(vertices, faces, process=True)
+        vertices, faces = np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
+        normals = np.asarray(tm.vertex_normals, dtype=np.float64)
+    source = getattr(obj, "path", None)
+    return Mesh(name, obj.shape, vertices, faces, normals, dropped, source)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load and validate a scene file. Raises :class:`ConfigError` naming file, line and key."""
+    path = Path(path)
+    spec, raw = parse_yaml(path, schema.SceneFile)
+    return build_scene(spec, path, raw)
+
+
+def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"") -> Scene:
+    """Turn a validated scene file into meshes and cameras (also used for scenes made in code)."""
+    digest = hashlib.sha256(raw)
+    base = path.parent if path else Path.cwd()
+    label = str(path) if path else "<scene>"
+    objects = []
+    for i, obj in enumerate(spec.objects):
+        where = f"{label}: objects[{i}]"
+        if isinstance(obj, schema.MeshFile):
+            mesh_path = (base / obj.path).resolve()
+            try:
+                vertices, faces = read_mesh(mesh_path)
+            except MeshFileError as exc:
+                raise ConfigError(f"{where}.path: {exc}") from None
+            digest.update(obj.path.encode() + b"\0" + mesh_path.read_bytes())
+        else:
+            params = obj.model_dump(exclude={"shape", "name", "normals", "transform"})
+            vertices, faces = shapes.BUILDERS[obj.shape](**params)
+        objects.append(_build_mesh(obj, i, vertices, faces, where))
+    cameras = []
+    for i, c in enumerate(spec.cameras):
+        try:
+            cameras.append(
+                Camera(c.name, c.eye, c.target, c.up, c.fov_y, tuple(c.resolution), c.near, c.far)
+            )
+        except ValueError as exc:
+            raise ConfigError(f"{label}: cameras[{i}] ({c.name}): {exc}") from None
+    name = spec.name or (path.stem if path else "scene")
+    return Scene(name, path, spec.description, tuple(objects), tuple(cameras), digest.hexdigest())
+
+
+def scene_from_dict(data: dict, base_dir: Path | None = None) -> Scene:
+    """A scene from a Python dict in the YAML format (tests, the plugin contract's tiny scenes)."""
+    try:
+        spec = schema.SceneFile.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_validation_message("<scene>", exc, data, None)) from None
+    fake = (base_dir / "inline.yaml") if base_dir else None
+    return build_scene(spec, fake, yaml.safe_dump(data).encode())

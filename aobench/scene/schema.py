@@ -1,0 +1,133 @@
+"""The scene file format (YAML), validated with pydantic: unknown keys are errors.
+
+Documented in the README, section "Scene files". The loader turns a validated
+:class:`SceneFile` into world-space meshes and cameras (:mod:`aobench.scene.loader`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from aobench.scene.camera import MAX_RESOLUTION
+
+Vec3 = tuple[float, float, float]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Transform(_Strict):
+    """Applied in this order: scale, rotate (degrees about x, then y, then z), translate."""
+
+    scale: Positive | tuple[Positive, Positive, Positive] = 1.0
+    rotate: Vec3 = (0.0, 0.0, 0.0)
+    translate: Vec3 = (0.0, 0.0, 0.0)
+
+
+class _Object(_Strict):
+    name: str | None = None
+    normals: Literal["face", "vertex"] = "face"
+    transform: Transform = Transform()
+
+
+class PlaneShape(_Object):
+    shape: Literal["plane"]
+    size: tuple[Positive, Positive] = (10.0, 10.0)
+
+
+class BoxShape(_Object):
+    shape: Literal["box"]
+    size: tuple[Positive, Positive, Positive] = (1.0, 1.0, 1.0)
+
+
+class SphereShape(_Object):
+    shape: Literal["sphere"]
+    radius: Positive = 1.0
+    subdivisions: Annotated[int, Field(ge=0, le=7)] = 4
+
+
+class CylinderShape(_Object):
+    shape: Literal["cylinder"]
+    radius: Positive = 0.5
+    height: Positive = 1.0
+    sections: Annotated[int, Field(ge=3, le=4096)] = 64
+
+
+class DomeShape(_Object):
+    shape: Literal["dome"]
+    radius: Positive = 1.0
+    sections: Annotated[int, Field(ge=3, le=4096)] = 64
+    rings: Annotated[int, Field(ge=1, le=4096)] = 32
+
+
+class GrooveShape(_Object):
+    shape: Literal["groove"]
+    opening_deg: Annotated[float, Field(gt=0, lt=180)] = 90.0
+    width: Positive = 1.0
+    length: Positive = 4.0
+
+
+class StairsShape(_Object):
+    shape: Literal["stairs"]
+    steps: Annotated[int, Field(ge=1, le=1000)] = 4
+    step_height: Positive = 0.25
+    step_depth: Positive = 0.5
+    width: Positive = 2.0
+
+
+class MeshFile(_Object):
+    shape: Literal["mesh"]
+    path: str  # relative to the scene file
+
+
+SceneObject = Annotated[
+    PlaneShape | BoxShape | SphereShape | CylinderShape | DomeShape | GrooveShape | StairsShape | MeshFile,
+    Field(discriminator="shape"),
+]
+
+
+class CameraSpec(_Strict):
+    name: str
+    eye: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
+    fov_y: Annotated[float, Field(gt=0, lt=180)] = 45.0
+    resolution: tuple[
+        Annotated[int, Field(ge=1, le=MAX_RESOLUTION)], Annotated[int, Field(ge=1, le=MAX_RESOLUTION)]
+    ]
+    near: Positive = 0.1
+    far: Positive = 100.0
+
+    @field_validator("eye", "target", "up")
+    @classmethod
+    def _finite(cls, v: Vec3) -> Vec3:
+        if not all(abs(c) < float("inf") for c in v):
+            raise ValueError("coordinates must be finite numbers")
+        return v
+
+    @model_validator(mode="after")
+    def _frame(self) -> CameraSpec:
+        if self.near >= self.far:
+            raise ValueError(f"near ({self.near}) must be less than far ({self.far})")
+        if tuple(self.eye) == tuple(self.target):
+            raise ValueError(f"eye and target are the same point {list(self.eye)}")
+        return self
+
+
+class SceneFile(_Strict):
+    name: str | None = None
+    description: str = ""
+    objects: Annotated[list[SceneObject], Field(min_length=1)]
+    cameras: Annotated[list[CameraSpec], Field(min_length=1)]
+
+    @model_validator(mode="after")
+    def _unique_cameras(self) -> SceneFile:
+        names = [c.name for c in self.cameras]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"camera names must be unique, repeated: {dup}")
+        return self

@@ -1,0 +1,97 @@
+"""Procedural shapes, y up, each returned as (vertices float64 (N, 3), faces int64 (M, 3)).
+
+Placement before the object's transform (documented in the README):
+plane in y = 0 centred on the origin, normal +y; box, sphere and cylinder centred on the
+origin (cylinder axis y); dome: the upper hemisphere, its open rim on y = 0; groove: its
+crease along the x axis, opening towards +y; stairs: rising towards -z from y = 0.
+Triangles wind counter-clockwise seen from outside (trimesh's convention).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+# trimesh builds z-up primitives; this rotation takes +z to +y.
+_Z_TO_Y = trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0])
+
+
+def _arrays(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def plane(size: tuple[float, float] = (10.0, 10.0)) -> tuple[np.ndarray, np.ndarray]:
+    sx, sz = size[0] / 2.0, size[1] / 2.0
+    v = np.array([[-sx, 0, -sz], [-sx, 0, sz], [sx, 0, sz], [sx, 0, -sz]], dtype=np.float64)
+    return v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)
+
+
+def box(size: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    return _arrays(trimesh.creation.box(extents=size))
+
+
+def sphere(radius: float = 1.0, subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    return _arrays(trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius))
+
+
+def cylinder(radius: float = 0.5, height: float = 1.0, sections: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    mesh.apply_transform(_Z_TO_Y)
+    return _arrays(mesh)
+
+
+def dome(radius: float = 1.0, sections: int = 64, rings: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """Upper hemisphere (open side down): rings of latitude from the rim (y = 0) to the pole."""
+    polar = np.linspace(math.pi / 2, 0.0, rings + 1)[:-1]  # rim first, pole excluded
+    azimuth = np.linspace(0.0, 2 * math.pi, sections, endpoint=False)
+    p, a = np.meshgrid(polar, azimuth, indexing="ij")
+    ring_v = np.stack([np.sin(p) * np.cos(a), np.cos(p), -np.sin(p) * np.sin(a)], axis=-1).reshape(-1, 3)
+    vertices = np.vstack([ring_v, [[0.0, 1.0, 0.0]]]) * radius
+    faces = []
+    for r in range(rings - 1):
+        for s in range(sections):
+            a0, a1 = r * sections + s, r * sections + (s + 1) % sections
+            b0, b1 = a0 + sections, a1 + sections
+            faces += [[a0, a1, b1], [a0, b1, b0]]
+    pole = len(vertices) - 1
+    last = (rings - 1) * sections
+    faces += [[last + s, last + (s + 1) % sections, pole] for s in range(sections)]
+    return vertices, np.asarray(faces, dtype=np.int64)
+
+
+def groove(opening_deg: float = 90.0, width: float = 1.0, length: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """Two rectangles of slant width ``width`` meeting at the crease (the x axis) at ``opening_deg``."""
+    half = math.radians(opening_deg) / 2.0
+    y, z = width * math.cos(half), width * math.sin(half)
+    lx = length / 2.0
+    v = np.array(
+        [[-lx, 0, 0], [lx, 0, 0], [lx, y, z], [-lx, y, z], [lx, y, -z], [-lx, y, -z]], dtype=np.float64
+    )
+    # wound so the normals point into the groove (the side the closed forms look at)
+    return v, np.array([[0, 2, 1], [0, 3, 2], [0, 4, 5], [0, 1, 4]], dtype=np.int64)
+
+
+def stairs(
+    steps: int = 4, step_height: float = 0.25, step_depth: float = 0.5, width: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solid steps: step k is a box from y = 0 to (k + 1) * step_height, rising towards -z."""
+    parts = []
+    for k in range(steps):
+        h = (k + 1) * step_height
+        b = trimesh.creation.box(extents=(width, h, step_depth))
+        b.apply_translation((0.0, h / 2.0, -(k + 0.5) * step_depth))
+        parts.append(b)
+    return _arrays(trimesh.util.concatenate(parts))
+
+
+BUILDERS = {
+    "plane": plane,
+    "box": box,
+    "sphere": sphere,
+    "cylinder": cylinder,
+    "dome": dome,
+    "groove": groove,
+    "stairs": stairs,
+}
