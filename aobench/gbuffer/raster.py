@@ -109,9 +109,7 @@ class GBufferRenderer:
         if "in_normal" in prog:  # the normal input is optimised away when normals are not asked for
             content.append((vbo_n, "3f", "in_normal"))
         vao = ctx.vertex_array(prog, content)
-        targets = {
-            c: ctx.texture((w, h), 1 if c == "view_depth" else 4, dtype="f4") for c in channels
-        }
+        targets = {c: ctx.texture((w, h), 1 if c == "view_depth" else 4, dtype="f4") for c in channels}
         depth = ctx.depth_texture((w, h))
         fbo = ctx.framebuffer(color_attachments=[targets[c] for c in channels], depth_attachment=depth)
         try:

@@ -38,7 +38,9 @@ def load_shader(path: Path, defines: Mapping[str, object] | None = None) -> str:
     lines = body.splitlines()
     if not lines or not lines[0].startswith("#version"):
         raise ShaderSourceError(f"{path}: the first line must be #version")
-    header = [f"#define {k} {_format_value(v)}" if v is not None else f"#define {k}" for k, v in (defines or {}).items()]
+    header = [
+        f"#define {k} {_format_value(v)}" if v is not None else f"#define {k}" for k, v in (defines or {}).items()
+    ]
     return "\n".join([lines[0], *header, "#line 2", *lines[1:]]) + "\n"
 
 
@@ -70,5 +72,5 @@ def _expand(path: Path, seen: set[Path]) -> str:
                 out.append(_expand(candidate, seen))
                 break
         else:
-            raise ShaderSourceError(f"{path}: #include \"{name}\" not found beside it or in {SHARED_DIR}")
+            raise ShaderSourceError(f'{path}: #include "{name}" not found beside it or in {SHARED_DIR}')
     return "\n".join(out)

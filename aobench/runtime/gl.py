@@ -38,3 +38,14 @@ def create_gl_context(threads: int | None = None, require: int = GL_VERSION):
 def gl_renderer(ctx) -> str:
     """The renderer string recorded beside every GL timing (e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)')."""
     return str(ctx.info.get("GL_RENDERER", "unknown"))
+
+
+_SHARED = None
+
+
+def shared_gl_context():
+    """One context per process for callers that do not manage their own (CLI verbs, the contract)."""
+    global _SHARED
+    if _SHARED is None:
+        _SHARED = create_gl_context()
+    return _SHARED

@@ -262,9 +262,7 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"") -> 
     cameras = []
     for i, c in enumerate(spec.cameras):
         try:
-            cameras.append(
-                Camera(c.name, c.eye, c.target, c.up, c.fov_y, tuple(c.resolution), c.near, c.far)
-            )
+            cameras.append(Camera(c.name, c.eye, c.target, c.up, c.fov_y, tuple(c.resolution), c.near, c.far))
         except ValueError as exc:
             raise ConfigError(f"{label}: cameras[{i}] ({c.name}): {exc}") from None
     name = spec.name or (path.stem if path else "scene")

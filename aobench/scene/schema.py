@@ -96,9 +96,7 @@ class CameraSpec(_Strict):
     target: Vec3
     up: Vec3 = (0.0, 1.0, 0.0)
     fov_y: Annotated[float, Field(gt=0, lt=180)] = 45.0
-    resolution: tuple[
-        Annotated[int, Field(ge=1, le=MAX_RESOLUTION)], Annotated[int, Field(ge=1, le=MAX_RESOLUTION)]
-    ]
+    resolution: tuple[Annotated[int, Field(ge=1, le=MAX_RESOLUTION)], Annotated[int, Field(ge=1, le=MAX_RESOLUTION)]]
     near: Positive = 0.1
     far: Positive = 100.0
 

@@ -66,9 +66,7 @@ def groove(opening_deg: float = 90.0, width: float = 1.0, length: float = 4.0) -
     half = math.radians(opening_deg) / 2.0
     y, z = width * math.cos(half), width * math.sin(half)
     lx = length / 2.0
-    v = np.array(
-        [[-lx, 0, 0], [lx, 0, 0], [lx, y, z], [-lx, y, z], [lx, y, -z], [-lx, y, -z]], dtype=np.float64
-    )
+    v = np.array([[-lx, 0, 0], [lx, 0, 0], [lx, y, z], [-lx, y, z], [lx, y, -z], [-lx, y, -z]], dtype=np.float64)
     # wound so the normals point into the groove (the side the closed forms look at)
     return v, np.array([[0, 2, 1], [0, 3, 2], [0, 4, 5], [0, 1, 4]], dtype=np.int64)
 

@@ -1,0 +1,188 @@
+"""What a method is: its declaration, the frame it renders from, and the pass it returns.
+
+A method class declares ``name``, ``description``, ``params`` (tuple of :class:`Param`),
+``channels`` (the G-buffer channels it reads) and ``backend`` ("gl" or "mitsuba"), and
+implements :meth:`Method.prepare`, which does the untimed set-up (compile, allocate,
+upload) and returns a :class:`Pass`; ``Pass.execute`` is the work a benchmark times and
+``Pass.read`` hands back the accessibility image. Its module ends with one line,
+``register_method(TheMethod)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from aobench.definition import AODefinition
+from aobench.gbuffer import CHANNELS, GBuffer
+from aobench.methods.params import DeclarationError, Param, resolve_params
+from aobench.scene import Camera, Scene
+
+BACKENDS = ("gl", "mitsuba")
+
+
+@dataclass(eq=False)
+class Frame:
+    """Everything a method may read for one scene, camera and AO definition.
+
+    GL methods get the G-buffer as textures through :meth:`texture` (uploaded once per
+    frame and channel, bottom-first as GL expects, background texels 0); Mitsuba methods
+    read ``scene`` and ``camera`` and trace the geometry themselves.
+    """
+
+    scene: Scene
+    camera: Camera
+    gbuffer: GBuffer
+    definition: AODefinition
+    ctx: Any = None
+    _textures: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def texture(self, channel: str):
+        if channel not in self._textures:
+            data = getattr(self.gbuffer, channel)
+            if data is None:
+                raise ValueError(f"the G-buffer was rendered without {channel!r} (it has {self.gbuffer.channels})")
+            if self.ctx is None:
+                raise ValueError("this frame has no GL context")
+            a = np.nan_to_num(np.asarray(data, dtype=np.float32), nan=0.0)[::-1]
+            if a.ndim == 3:  # RGB32F normals: pad to RGBA for a well-aligned upload
+                a = np.concatenate([a, np.zeros((*a.shape[:2], 1), np.float32)], axis=2)
+            comps = 1 if a.ndim == 2 else a.shape[2]
+            tex = self.ctx.texture(self.camera.resolution, comps, np.ascontiguousarray(a).tobytes(), dtype="f4")
+            tex.filter = (self.ctx.NEAREST, self.ctx.NEAREST)
+            tex.repeat_x = tex.repeat_y = False
+            self._textures[channel] = tex
+        return self._textures[channel]
+
+    def release(self) -> None:
+        for tex in self._textures.values():
+            tex.release()
+        self._textures.clear()
+
+
+class Pass(ABC):
+    """One prepared render of a method with fixed parameters."""
+
+    @abstractmethod
+    def execute(self) -> None:
+        """The work to time: issue the draws or trace the rays (may return before they finish)."""
+
+    def finish(self) -> None:
+        """Wait until the work of :meth:`execute` is done (``ctx.finish()`` for GL)."""
+
+    @abstractmethod
+    def read(self) -> np.ndarray:
+        """Accessibility, H x W float32, rows top-first, NaN on background pixels."""
+
+    def release(self) -> None:
+        """Free GPU objects."""
+
+
+class Method(ABC):
+    name: ClassVar[str]
+    description: ClassVar[str]
+    params: ClassVar[tuple[Param, ...]] = ()
+    channels: ClassVar[tuple[str, ...]] = ()
+    backend: ClassVar[str]
+
+    @abstractmethod
+    def prepare(self, frame: Frame, params: Mapping[str, Any]) -> Pass:
+        """Untimed set-up for ``params`` (already resolved: every declared parameter present)."""
+
+    # ------------------------------------------------------------------ declaration helpers
+
+    @classmethod
+    def resolve(cls, given: Mapping[str, Any] | None = None, definition: AODefinition | None = None) -> dict:
+        """Validate ``given`` against the declaration and fill in defaults."""
+        return resolve_params(cls.name, cls.params, given or {}, definition)
+
+    @classmethod
+    def source_dir(cls) -> Path:
+        return Path(inspect.getfile(cls)).resolve().parent
+
+    @classmethod
+    def source_files(cls) -> list[Path]:
+        """Every file whose content defines this method: its folder's Python and GLSL, and shared includes."""
+        from aobench.glsl.source import source_files
+
+        folder = cls.source_dir()
+        files = {
+            p.resolve() for p in folder.rglob("*") if p.suffix in (".py", ".glsl") and "__pycache__" not in p.parts
+        }
+        for glsl in [p for p in files if p.suffix == ".glsl"]:
+            files.update(source_files(glsl))
+        return sorted(files)
+
+    @classmethod
+    def source_hash(cls) -> str:
+        """SHA-256 of the method's source files (names relative to its folder, and bytes)."""
+        h = hashlib.sha256()
+        folder = cls.source_dir()
+        for p in cls.source_files():
+            name = str(p.relative_to(folder)) if p.is_relative_to(folder) else f"shared/{p.name}"
+            h.update(name.encode() + b"\0" + p.read_bytes() + b"\0")
+        return h.hexdigest()
+
+
+def check_declaration(cls: type) -> None:
+    """Raise DeclarationError unless ``cls`` is a complete, well-formed method declaration."""
+    label = getattr(cls, "__name__", repr(cls))
+    if not (isinstance(cls, type) and issubclass(cls, Method)):
+        raise DeclarationError(f"{label} is not a subclass of aobench.methods.Method")
+    for attr in ("name", "description", "backend"):
+        if not isinstance(getattr(cls, attr, None), str) or not getattr(cls, attr).strip():
+            raise DeclarationError(f"method class {label} must declare {attr!r} as a non-empty string")
+    name = cls.name
+    if not (name.replace("_", "").isalnum() and name[0].isalpha() and name == name.lower()):
+        raise DeclarationError(f"method name {name!r} must be lower case letters, digits and underscores")
+    if cls.backend not in BACKENDS:
+        raise DeclarationError(f"method {name!r}: backend must be one of {BACKENDS}, got {cls.backend!r}")
+    if not isinstance(cls.params, tuple) or not all(isinstance(p, Param) for p in cls.params):
+        raise DeclarationError(f"method {name!r}: params must be a tuple of aobench.methods.Param")
+    names = [p.name for p in cls.params]
+    if len(set(names)) != len(names):
+        raise DeclarationError(f"method {name!r}: parameter names repeat: {names}")
+    for p in cls.params:
+        p.check_declaration(name)
+    bad = set(cls.channels) - set(CHANNELS)
+    if not isinstance(cls.channels, tuple) or bad:
+        raise DeclarationError(f"method {name!r}: channels must be a tuple drawn from {CHANNELS}, got {cls.channels!r}")
+    if getattr(cls.prepare, "__isabstractmethod__", False):
+        raise DeclarationError(f"method {name!r} does not implement prepare(frame, params)")
+    sig = inspect.signature(cls.prepare)
+    if len(sig.parameters) != 3:
+        raise DeclarationError(f"method {name!r}: prepare must take (self, frame, params), has {sig}")
+
+
+def render(method: Method, frame: Frame, params: Mapping[str, Any] | None = None) -> np.ndarray:
+    """Render ``method`` once (validating ``params``); the accessibility image."""
+    resolved = type(method).resolve(params, frame.definition)
+    p = method.prepare(frame, resolved)
+    try:
+        p.execute()
+        p.finish()
+        return p.read()
+    finally:
+        p.release()
+
+
+def make_frame(
+    scene: Scene,
+    camera: Camera,
+    definition: AODefinition,
+    channels: tuple[str, ...],
+    ctx: Any,
+    renderer: Any = None,
+) -> Frame:
+    """Render the G-buffer with ``channels`` and wrap it in a Frame (``renderer``: a GBufferRenderer to reuse)."""
+    from aobench.gbuffer import GBufferRenderer
+
+    renderer = renderer or GBufferRenderer(ctx)
+    return Frame(scene, camera, renderer.render(scene, camera, channels), definition, ctx)

@@ -1,0 +1,128 @@
+"""A base class for methods that are one full-screen GLSL fragment pass over the G-buffer.
+
+The subclass names its fragment shader (``shader``, a file beside its module) and may
+override :meth:`GLScreenMethod.defines`; every parameter becomes a ``#define`` by default
+(str choices as an index, with one ``NAME_CHOICE`` constant per choice), so Python is the
+single source of shader constants. The pass renders to an R32F target; reading flips it
+to rows top-first and writes NaN on background pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from aobench.definition import FALLOFFS, WEIGHTINGS
+from aobench.glsl import load_shader
+from aobench.methods.api import Frame, Method, Pass
+
+_VERTEX = """#version 430
+// One triangle covering the screen; no vertex buffer needed.
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+
+def param_defines(params: Mapping[str, Any], declared) -> dict[str, object]:
+    """``#define``s for parameters: numbers and bools as they are, str choices as indices."""
+    out: dict[str, object] = {}
+    for p in declared:
+        value = params[p.name]
+        key = p.name.upper()
+        if p.choices:
+            for i, choice in enumerate(p.choices):
+                out[f"{key}_{choice.upper()}"] = i
+            out[key] = p.choices.index(value)
+        elif isinstance(value, bool | int | float):
+            out[key] = value
+    return out
+
+
+class GLScreenMethod(Method):
+    backend: ClassVar[str] = "gl"
+    shader: ClassVar[str]
+
+    def __init__(self) -> None:
+        self._programs: dict[tuple, Any] = {}
+
+    def defines(self, frame: Frame, params: Mapping[str, Any]) -> dict[str, object]:
+        d = param_defines(params, self.params)
+        d.update({f"AO_FALLOFF_{f.upper()}": i for i, f in enumerate(FALLOFFS)})
+        d.update({f"AO_WEIGHTING_{w.upper()}": i for i, w in enumerate(WEIGHTINGS)})
+        d["AO_FALLOFF"] = FALLOFFS.index(frame.definition.falloff)
+        d["AO_WEIGHTING"] = WEIGHTINGS.index(frame.definition.weighting)
+        for c in self.channels:
+            d[f"HAS_{c.upper()}"] = None
+        return d
+
+    def uniforms(self, frame: Frame, params: Mapping[str, Any]) -> dict[str, Any]:
+        """Extra uniforms beyond the screen-pass ones (override to add)."""
+        return {}
+
+    def program(self, frame: Frame, params: Mapping[str, Any]):
+        defines = self.defines(frame, params)
+        key = (id(frame.ctx), tuple(sorted((k, repr(v)) for k, v in defines.items())))
+        if key not in self._programs:
+            source = load_shader(self.source_dir() / self.shader, defines)
+            self._programs[key] = frame.ctx.program(vertex_shader=_VERTEX, fragment_shader=source)
+        return self._programs[key]
+
+    def prepare(self, frame: Frame, params: Mapping[str, Any]) -> Pass:
+        return ScreenPass(self, frame, params)
+
+
+class ScreenPass(Pass):
+    def __init__(self, method: GLScreenMethod, frame: Frame, params: Mapping[str, Any]) -> None:
+        ctx = frame.ctx
+        if ctx is None:
+            raise ValueError(f"method {method.name!r} needs a GL context in its frame")
+        cam = frame.camera
+        self.frame = frame
+        self.program = method.program(frame, params)
+        uniforms = {
+            "u_resolution": (float(cam.width), float(cam.height)),
+            "u_tan_half_fov": (cam.tan_half_fov_y * cam.aspect, cam.tan_half_fov_y),
+            "u_focal_px": cam.focal_px,
+            "u_near": cam.near,
+            "u_far": cam.far,
+            **method.uniforms(frame, params),
+        }
+        for name, value in uniforms.items():
+            if name in self.program:  # unused uniforms are optimised away by the compiler
+                self.program[name].value = value
+        self.textures = []
+        for unit, channel in enumerate(method.channels):
+            uname = f"u_{channel}"
+            if uname in self.program:
+                frame.texture(channel).use(location=unit)
+                self.program[uname].value = unit
+                self.textures.append((unit, channel))
+        self.target = ctx.texture(cam.resolution, 1, dtype="f4")
+        self.fbo = ctx.framebuffer(color_attachments=[self.target])
+        self.vao = ctx.vertex_array(self.program, [])
+
+    def execute(self) -> None:
+        for unit, channel in self.textures:
+            self.frame.texture(channel).use(location=unit)
+        self.fbo.use()
+        self.frame.ctx.viewport = (0, 0, *self.frame.camera.resolution)
+        self.frame.ctx.disable(self.frame.ctx.DEPTH_TEST)
+        self.vao.render(vertices=3)
+
+    def finish(self) -> None:
+        self.frame.ctx.finish()
+
+    def read(self) -> np.ndarray:
+        w, h = self.frame.camera.resolution
+        a = np.frombuffer(self.target.read(alignment=1), dtype="f4").reshape(h, w)[::-1].copy()
+        a[~self.frame.gbuffer.mask] = math.nan
+        return a
+
+    def release(self) -> None:
+        for obj in (self.vao, self.fbo, self.target):
+            obj.release()

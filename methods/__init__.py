@@ -1,0 +1,1 @@
+"""Built-in AO methods, one folder each (installed as the package ``aobench_methods``)."""
