@@ -209,9 +209,7 @@ def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np
 
     m = transform_matrix(obj.transform)
     linear = m[:3, :3]
-    vertices = vertices @ linear.T + m[:3, 3]
-    if np.linalg.det(linear) < 0:
-        faces = faces[:, ::-1]  # a mirroring transform would turn the triangles inside out
+    vertices = vertices @ linear.T + m[:3, 3]  # scales are positive (schema), so winding is kept
 
     tri = vertices[faces]
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)

@@ -1,0 +1,32 @@
+# The README's two commands: `make run` and `make test`. Each sets everything up on a fresh
+# machine (Debian packages as root, a .venv, the Python packages) and is a quick check when
+# already set up.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.aobench-installed
+
+.PHONY: setup system run test lint clean
+
+setup: system $(STAMP)
+
+system:
+	@tools/install-system-packages.sh
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	@touch $@
+
+run: setup
+	$(BIN)/aobench preview --out results/previews
+
+lint: setup
+	$(BIN)/ruff check .
+
+test: lint
+	$(BIN)/python -m pytest -q
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,5 @@
+import sys
+
+from aobench.cli import main
+
+sys.exit(main())

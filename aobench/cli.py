@@ -1,0 +1,216 @@
+"""The `aobench` command: a thin layer over functions a script can call (one function per verb).
+
+User errors (bad files, bad parameters, a missing GL context) print one message and exit
+with code 1; anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from aobench.errors import UserError
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+def default_scene_dir() -> Path | None:
+    """``AOBENCH_SCENES``, else ./scenes, else the scenes/ folder of the source checkout."""
+    for candidate in (os.environ.get("AOBENCH_SCENES"), "scenes", PACKAGE_ROOT / "scenes"):
+        if candidate and Path(candidate).is_dir():
+            return Path(candidate)
+    return None
+
+
+def shipped_scene_files(scene_dir: Path | None = None) -> list[Path]:
+    scene_dir = scene_dir or default_scene_dir()
+    return sorted(scene_dir.glob("*.yaml")) if scene_dir else []
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+# ---------------------------------------------------------------- verbs
+
+
+def cmd_scene(args: argparse.Namespace) -> int:
+    from aobench.scene import load_scene
+
+    scene = load_scene(args.file)
+    info = scene.summary()
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    from rich.table import Table
+
+    con = _console()
+    con.print(f"[bold]{info['name']}[/bold]  {info['path']}\n{info['description']}")
+    con.print(f"{info['triangles']} triangles, bounds {_fmt_bounds(info['bounds'])}, content {info['content_hash'][:12]}")
+    t = Table("object", "shape", "triangles", "normals", "bounds", title="objects")
+    for o in info["objects"]:
+        extra = f" ({o['dropped_degenerate']} degenerate dropped)" if o["dropped_degenerate"] else ""
+        t.add_row(o["name"], o["shape"], f"{o['triangles']}{extra}", o["normals"], _fmt_bounds(o["bounds"]))
+    con.print(t)
+    t = Table("camera", "eye", "target", "up", "fov_y", "resolution", "near", "far", title="cameras")
+    for c in info["cameras"]:
+        t.add_row(c["name"], _fmt_vec(c["eye"]), _fmt_vec(c["target"]), _fmt_vec(c["up"]), f"{c['fov_y']:g}",
+                  "x".join(map(str, c["resolution"])), f"{c['near']:g}", f"{c['far']:g}")
+    con.print(t)
+    return 0
+
+
+def _fmt_vec(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _fmt_bounds(b) -> str:
+    return f"{_fmt_vec(b[0])} .. {_fmt_vec(b[1])}"
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from aobench.methods import discover
+    from aobench.scene import load_scene
+
+    reg = discover(args.plugin_path)
+    scenes = []
+    for f in shipped_scene_files(args.scenes):
+        try:
+            s = load_scene(f)
+            scenes.append({"name": s.name, "file": str(f), "triangles": s.triangle_count,
+                           "cameras": [c.name for c in s.cameras], "description": s.description})
+        except UserError as exc:
+            scenes.append({"name": f.stem, "file": str(f), "error": str(exc)})
+    methods = [
+        {
+            "name": cls.name,
+            "description": cls.description,
+            "backend": cls.backend,
+            "channels": list(cls.channels),
+            "origin": reg.origins[name],
+            "params": [
+                {"name": p.name, "type": p.kind.__name__, "default": p.describe_default(),
+                 "range": p.describe_range(), "meaning": p.meaning}
+                for p in cls.params
+            ],
+        }
+        for name, cls in sorted(reg.methods.items())
+    ]
+    errors = [{"plugin": e.plugin, "origin": e.origin, "error": e.message} for e in reg.errors]
+    if args.json:
+        print(json.dumps({"methods": methods, "broken_plugins": errors, "scenes": scenes}, indent=2))
+        return 0
+    from rich.table import Table
+
+    con = _console()
+    for m in methods:
+        t = Table("parameter", "type", "default", "range", "meaning",
+                  title=f"[bold]{m['name']}[/bold] ({m['backend']}; reads {', '.join(m['channels']) or 'nothing'}): "
+                  f"{m['description']}", title_justify="left")
+        for p in m["params"]:
+            t.add_row(p["name"], p["type"], p["default"], p["range"], p["meaning"])
+        con.print(t)
+    if not methods:
+        con.print("no methods found")
+    for e in errors:
+        con.print(f"[red]broken plugin[/red] {e['plugin']} ({e['origin']}): {e['error']}")
+    t = Table("scene", "triangles", "cameras", "description", title="scenes", title_justify="left")
+    for s in scenes:
+        if "error" in s:
+            t.add_row(s["name"], "-", "-", f"[red]{s['error']}[/red]")
+        else:
+            t.add_row(s["name"], str(s["triangles"]), ", ".join(s["cameras"]), s["description"])
+    con.print(t)
+    return 0
+
+
+def cmd_new_method(args: argparse.Namespace) -> int:
+    from aobench.methods.skeleton import new_method
+
+    directory = args.dir or (Path("methods") if Path("methods").is_dir() else Path("."))
+    folder = new_method(args.name, directory)
+    print(f"wrote {folder}/: __init__.py (declaration), {args.name}.frag.glsl (shader), test_{args.name}.py")
+    hint = "" if folder.parent.resolve() == (PACKAGE_ROOT / "methods").resolve() else f" --plugin-path {folder.parent}"
+    print(f"check it with: aobench check-method {args.name}{hint}")
+    return 0
+
+
+def cmd_check_method(args: argparse.Namespace) -> int:
+    from aobench.methods import discover
+    from aobench.methods.contract import check_method
+
+    cls = discover(args.plugin_path).get(args.name)
+    checks = check_method(cls)
+    for c in checks:
+        mark = "PASS" if c.passed else "FAIL"
+        print(f"{mark}  {c.name}" + (f": {c.detail}" if c.detail else ""))
+    failed = sum(not c.passed for c in checks)
+    print(f"{args.name}: {len(checks) - failed} of {len(checks)} checks passed")
+    return 1 if failed else 0
+
+
+def cmd_preview(args: argparse.Namespace) -> int:
+    from aobench.preview import write_previews
+    from aobench.runtime import create_gl_context
+    from aobench.scene import load_scene
+
+    files = args.scenes or shipped_scene_files()
+    if not files:
+        raise UserError("no scene files given and no scenes/ folder found")
+    scenes = [load_scene(f) for f in files]
+    written = write_previews(scenes, Path(args.out), create_gl_context())
+    print(f"wrote {len(written)} previews of {len(scenes)} scenes to {args.out}")
+    return 0
+
+
+# ---------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aobench", description="Ambient occlusion benchmark suite")
+    sub = parser.add_subparsers(dest="verb", required=True)
+
+    p = sub.add_parser("scene", help="print a scene's objects, triangle counts, bounds and cameras")
+    p.add_argument("file", type=Path)
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.set_defaults(func=cmd_scene)
+
+    p = sub.add_parser("list", help="list methods with their parameters, and the shipped scenes")
+    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument("--scenes", type=Path, default=None, help="folder of scene files (default: scenes/)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("new-method", help="write a working method skeleton (wrapper, shader, test)")
+    p.add_argument("name")
+    p.add_argument("--dir", type=Path, default=None, help="parent folder (default: ./methods if present, else .)")
+    p.set_defaults(func=cmd_new_method)
+
+    p = sub.add_parser("check-method", help="run the plugin contract on a method")
+    p.add_argument("name")
+    p.add_argument("--plugin-path", action="append", default=[], type=Path)
+    p.set_defaults(func=cmd_check_method)
+
+    p = sub.add_parser("preview", help="write depth and normal previews (PNG) of scenes")
+    p.add_argument("scenes", nargs="*", type=Path, help="scene files (default: every shipped scene)")
+    p.add_argument("--out", default="results/previews")
+    p.set_defaults(func=cmd_preview)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"aobench: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Depth and normal previews (PNG) of scenes: what `make run` writes until the runner exists."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from aobench.gbuffer import GBuffer, GBufferRenderer
+from aobench.scene import Scene
+
+
+def depth_image(g: GBuffer) -> np.ndarray:
+    """8-bit grey: near is bright, far is dark (log of view depth over the hit range); background black."""
+    out = np.zeros(g.shape, np.uint8)
+    if g.mask.any():
+        z = np.log(g.view_depth[g.mask].astype(np.float64))
+        lo, hi = z.min(), z.max()
+        t = (z - lo) / (hi - lo) if hi > lo else np.zeros_like(z)
+        out[g.mask] = np.round(255 * (1.0 - 0.85 * t)).astype(np.uint8)
+    return out
+
+
+def normal_image(g: GBuffer) -> np.ndarray:
+    """8-bit RGB of the view-space normal mapped from [-1, 1] to [0, 255]; background black."""
+    out = np.zeros((*g.shape, 3), np.uint8)
+    out[g.mask] = np.round((g.view_normal[g.mask] * 0.5 + 0.5) * 255).clip(0, 255).astype(np.uint8)
+    return out
+
+
+def write_previews(scenes: list[Scene], out_dir: Path, ctx) -> list[Path]:
+    import imageio.v3 as iio
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    renderer = GBufferRenderer(ctx)
+    written = []
+    for scene in scenes:
+        for cam in scene.cameras:
+            g = renderer.render(scene, cam, ("view_depth", "view_normal"))
+            for kind, image in (("depth", depth_image(g)), ("normal", normal_image(g))):
+                path = out_dir / f"{scene.name}_{cam.name}_{kind}.png"
+                iio.imwrite(path, image)
+                written.append(path)
+    return written
