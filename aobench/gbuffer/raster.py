@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from aobench.glsl import load_shader
+from aobench.runtime.gl import release_gl
 from aobench.scene import Camera, Scene
 
 CHANNELS = ("view_depth", "view_normal")
@@ -133,8 +134,7 @@ class GBufferRenderer:
                 a[~mask] = np.nan
                 out[c] = a
         finally:
-            for obj in (fbo, depth, *targets.values(), vao, vbo_p, vbo_n):
-                obj.release()
+            release_gl(ctx, fbo, depth, *targets.values(), vao, vbo_p, vbo_n)
         return GBuffer(camera=camera, mask=mask, time_ms=time_ms, **out)
 
 

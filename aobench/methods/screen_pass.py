@@ -18,6 +18,7 @@ import numpy as np
 from aobench.definition import FALLOFFS, WEIGHTINGS
 from aobench.glsl import load_shader
 from aobench.methods.api import Frame, Method, Pass
+from aobench.runtime.gl import release_gl
 
 _VERTEX = """#version 430
 // One triangle covering the screen; no vertex buffer needed.
@@ -124,5 +125,4 @@ class ScreenPass(Pass):
         return a
 
     def release(self) -> None:
-        for obj in (self.vao, self.fbo, self.target):
-            obj.release()
+        release_gl(self.frame.ctx, self.fbo, self.vao, self.target)

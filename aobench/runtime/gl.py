@@ -49,3 +49,20 @@ def shared_gl_context():
     if _SHARED is None:
         _SHARED = create_gl_context()
     return _SHARED
+
+
+def release_gl(ctx, *objects) -> None:
+    """Release GL objects, first binding a persistent 1x1 framebuffer if one of them is bound.
+
+    moderngl re-binds the context's current framebuffer after creating a new one; if that
+    framebuffer was released, the re-bind is GL_INVALID_OPERATION. Parking on a framebuffer
+    that lives as long as the context avoids it.
+    """
+    if ctx.fbo is not None and any(ctx.fbo is o for o in objects):
+        extra = ctx.extra if isinstance(ctx.extra, dict) else {}
+        if "parking_fbo" not in extra:
+            extra["parking_fbo"] = ctx.framebuffer(color_attachments=[ctx.renderbuffer((1, 1))])
+            ctx.extra = extra
+        extra["parking_fbo"].use()
+    for o in objects:
+        o.release()
