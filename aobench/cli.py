@@ -51,7 +51,9 @@ def cmd_scene(args: argparse.Namespace) -> int:
 
     con = _console()
     con.print(f"[bold]{info['name']}[/bold]  {info['path']}\n{info['description']}")
-    con.print(f"{info['triangles']} triangles, bounds {_fmt_bounds(info['bounds'])}, content {info['content_hash'][:12]}")
+    con.print(
+        f"{info['triangles']} triangles, bounds {_fmt_bounds(info['bounds'])}, content {info['content_hash'][:12]}"
+    )
     t = Table("object", "shape", "triangles", "normals", "bounds", title="objects")
     for o in info["objects"]:
         extra = f" ({o['dropped_degenerate']} degenerate dropped)" if o["dropped_degenerate"] else ""
@@ -59,8 +61,16 @@ def cmd_scene(args: argparse.Namespace) -> int:
     con.print(t)
     t = Table("camera", "eye", "target", "up", "fov_y", "resolution", "near", "far", title="cameras")
     for c in info["cameras"]:
-        t.add_row(c["name"], _fmt_vec(c["eye"]), _fmt_vec(c["target"]), _fmt_vec(c["up"]), f"{c['fov_y']:g}",
-                  "x".join(map(str, c["resolution"])), f"{c['near']:g}", f"{c['far']:g}")
+        t.add_row(
+            c["name"],
+            _fmt_vec(c["eye"]),
+            _fmt_vec(c["target"]),
+            _fmt_vec(c["up"]),
+            f"{c['fov_y']:g}",
+            "x".join(map(str, c["resolution"])),
+            f"{c['near']:g}",
+            f"{c['far']:g}",
+        )
     con.print(t)
     return 0
 
@@ -82,8 +92,15 @@ def cmd_list(args: argparse.Namespace) -> int:
     for f in shipped_scene_files(args.scenes):
         try:
             s = load_scene(f)
-            scenes.append({"name": s.name, "file": str(f), "triangles": s.triangle_count,
-                           "cameras": [c.name for c in s.cameras], "description": s.description})
+            scenes.append(
+                {
+                    "name": s.name,
+                    "file": str(f),
+                    "triangles": s.triangle_count,
+                    "cameras": [c.name for c in s.cameras],
+                    "description": s.description,
+                }
+            )
         except UserError as exc:
             scenes.append({"name": f.stem, "file": str(f), "error": str(exc)})
     methods = [
@@ -94,8 +111,13 @@ def cmd_list(args: argparse.Namespace) -> int:
             "channels": list(cls.channels),
             "origin": reg.origins[name],
             "params": [
-                {"name": p.name, "type": p.kind.__name__, "default": p.describe_default(),
-                 "range": p.describe_range(), "meaning": p.meaning}
+                {
+                    "name": p.name,
+                    "type": p.kind.__name__,
+                    "default": p.describe_default(),
+                    "range": p.describe_range(),
+                    "meaning": p.meaning,
+                }
                 for p in cls.params
             ],
         }
@@ -109,9 +131,16 @@ def cmd_list(args: argparse.Namespace) -> int:
 
     con = _console()
     for m in methods:
-        t = Table("parameter", "type", "default", "range", "meaning",
-                  title=f"[bold]{m['name']}[/bold] ({m['backend']}; reads {', '.join(m['channels']) or 'nothing'}): "
-                  f"{m['description']}", title_justify="left")
+        t = Table(
+            "parameter",
+            "type",
+            "default",
+            "range",
+            "meaning",
+            title=f"[bold]{m['name']}[/bold] ({m['backend']}; reads {', '.join(m['channels']) or 'nothing'}): "
+            f"{m['description']}",
+            title_justify="left",
+        )
         for p in m["params"]:
             t.add_row(p["name"], p["type"], p["default"], p["range"], p["meaning"])
         con.print(t)

@@ -82,8 +82,18 @@ def _floor_scene(eye, target, up=(0, 1, 0), resolution=(64, 48)):
     return scene_from_dict(
         {
             "objects": [{"shape": "plane", "size": [400, 400]}],
-            "cameras": [{"name": "c", "eye": list(eye), "target": list(target), "up": list(up),
-                         "fov_y": 50, "resolution": list(resolution), "near": 0.05, "far": 1000}],
+            "cameras": [
+                {
+                    "name": "c",
+                    "eye": list(eye),
+                    "target": list(target),
+                    "up": list(up),
+                    "fov_y": 50,
+                    "resolution": list(resolution),
+                    "near": 0.05,
+                    "far": 1000,
+                }
+            ],
         }
     )
 
@@ -138,9 +148,17 @@ def test_far_from_the_origin_keeps_precision(ctx):
     far = scene_from_dict(
         {
             "objects": [{"shape": "plane", "size": [400, 400], "transform": {"translate": offset.tolist()}}],
-            "cameras": [{"name": "c", "eye": (np.array([0.3, 1.7, 2.0]) + offset).tolist(),
-                         "target": (np.array([0.3, 1.3, 0.0]) + offset).tolist(),
-                         "fov_y": 50, "resolution": [64, 48], "near": 0.05, "far": 1000}],
+            "cameras": [
+                {
+                    "name": "c",
+                    "eye": (np.array([0.3, 1.7, 2.0]) + offset).tolist(),
+                    "target": (np.array([0.3, 1.3, 0.0]) + offset).tolist(),
+                    "fov_y": 50,
+                    "resolution": [64, 48],
+                    "near": 0.05,
+                    "far": 1000,
+                }
+            ],
         }
     )
     r = GBufferRenderer(ctx)

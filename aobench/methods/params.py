@@ -88,8 +88,7 @@ class Param:
             lo, hi = self.range
             low_ok = value > lo if self.exclusive_min else value >= lo
             if not (low_ok and value <= hi):
-                left = "(" if self.exclusive_min else "["
-                raise ParamError(f"{where} = {value!r} is outside its range {left}{lo}, {hi}]")
+                raise ParamError(f"{where} = {value!r} is outside its range {self.describe_range()}")
         if self.choices is not None and value not in self.choices:
             raise ParamError(f"{where} = {value!r} is not one of {list(self.choices)}")
         return value

@@ -136,6 +136,10 @@ def plugin_folders(path: Path) -> list[Path]:
         return [path]
     if not path.is_dir():
         raise UserError(f"plugin path {path} is not a folder")
+    return _package_subfolders(path)
+
+
+def _package_subfolders(path: Path) -> list[Path]:
     return sorted(p for p in path.iterdir() if (p / "__init__.py").is_file() and not p.name.startswith((".", "_")))
 
 
@@ -145,7 +149,7 @@ def _builtin(reg: Registry) -> None:
     except ImportError as exc:
         reg.errors.append(PluginError("aobench_methods", "built-in", f"the built-in methods are not installed ({exc})"))
         return
-    for folder in plugin_folders(Path(aobench_methods.__path__[0])):
+    for folder in _package_subfolders(Path(aobench_methods.__path__[0])):
         module = f"aobench_methods.{folder.name}"
         try:
             importlib.import_module(module)
