@@ -103,18 +103,26 @@ class Scene:
 
 
 def _dotted(loc: tuple, data: Any) -> str:
-    """pydantic's error location as a dotted path (objects[2].radius), without union tags."""
+    """pydantic's error location as a dotted path (objects[2].radius), without union tags.
+
+    A discriminated union adds its tag (the object's ``shape``) right after the list index;
+    that entry names no key of the file and is skipped, even when a key has the same name.
+    """
     out = ""
     node = data
+    after_index = False
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
             node = node[part] if isinstance(node, list) and part < len(node) else None
-        elif isinstance(node, dict) and part not in node and node.get("shape") == part:
-            continue  # the discriminated union's tag, not a key of the file
-        else:
-            out += ("." if out else "") + str(part)
-            node = node.get(part) if isinstance(node, dict) else None
+            after_index = True
+            continue
+        if after_index and isinstance(node, dict) and node.get("shape") == part:
+            after_index = False
+            continue  # the union's tag
+        after_index = False
+        out += ("." if out else "") + str(part)
+        node = node.get(part) if isinstance(node, dict) else None
     return out or "(top level)"
 
 
@@ -168,6 +176,8 @@ def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
         raise ConfigError(f"{where}: YAML syntax error: {exc.problem or exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: YAML error: {exc}") from None
+    if data is None:
+        raise ConfigError(f"{path}: the file is empty")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
     try:
@@ -215,9 +225,12 @@ def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     keep = area2 > 0.0
     dropped = int((~keep).sum())
-    faces = np.ascontiguousarray(faces[keep])
+    faces = faces[keep]
     if len(faces) == 0:
         raise ConfigError(f"{where}: every face of the mesh is degenerate (zero area)")
+    # keep only vertices that faces use, so bounds and counts describe the geometry
+    used, faces = np.unique(faces, return_inverse=True)
+    vertices, faces = vertices[used], np.ascontiguousarray(faces.reshape(-1, 3))
 
     normals = None
     if obj.normals == "vertex":
@@ -248,10 +261,11 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"") -> 
         where = f"{label}: objects[{i}]"
         if isinstance(obj, schema.MeshFile):
             mesh_path = (base / obj.path).resolve()
+            where = f"{where} ({mesh_path})"
             try:
                 vertices, faces = read_mesh(mesh_path)
             except MeshFileError as exc:
-                raise ConfigError(f"{where}.path: {exc}") from None
+                raise ConfigError(f"{label}: objects[{i}].path: {exc}") from None
             digest.update(obj.path.encode() + b"\0" + mesh_path.read_bytes())
         else:
             params = obj.model_dump(exclude={"shape", "name", "normals", "transform"})

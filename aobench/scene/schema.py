@@ -113,6 +113,16 @@ class CameraSpec(_Strict):
             raise ValueError(f"near ({self.near}) must be less than far ({self.far})")
         if tuple(self.eye) == tuple(self.target):
             raise ValueError(f"eye and target are the same point {list(self.eye)}")
+        forward = [t - e for t, e in zip(self.target, self.eye, strict=True)]
+        f_len = sum(c * c for c in forward) ** 0.5
+        u_len = sum(c * c for c in self.up) ** 0.5
+        cross = (
+            forward[1] * self.up[2] - forward[2] * self.up[1],
+            forward[2] * self.up[0] - forward[0] * self.up[2],
+            forward[0] * self.up[1] - forward[1] * self.up[0],
+        )
+        if u_len == 0 or sum(c * c for c in cross) ** 0.5 < 1e-12 * f_len * u_len:
+            raise ValueError(f"up {list(self.up)} must not be zero or parallel to the view direction (target - eye)")
         return self
 
 

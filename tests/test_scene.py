@@ -1,0 +1,585 @@
+"""The scene loader: shipped scenes, procedural shapes, transforms, mesh files, normals, bad input.
+
+Every expected value names where it comes from: a closed form of the shape's parameters, the
+bytes of the file the test reads or writes, or ../shared/scenes/SOURCES.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from aobench.cli import main
+from aobench.errors import ConfigError
+from aobench.scene import load_scene, scene_from_dict
+from aobench.scene.camera import MAX_RESOLUTION
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE_DIR = ROOT / "scenes"
+# SOURCES.md: the shared meshes live in ../shared/scenes from the project root
+SHARED = ROOT.parent / "shared" / "scenes"
+SHIPPED = sorted(SCENE_DIR.glob("*.yaml"))
+
+# floating-point rounding of cos/sin at multiples of 90 degrees (cos(pi/2) = 6.1e-17), not a tolerance on geometry
+EPS = 1e-12
+
+CAMERA = {"name": "main", "eye": [0.0, 1.0, 5.0], "target": [0.0, 0.0, 0.0], "resolution": [64, 48]}
+
+
+def one(obj: dict):
+    """The single mesh of an inline scene holding ``obj`` and a valid camera."""
+    scene = scene_from_dict({"objects": [obj], "cameras": [CAMERA]})
+    assert len(scene.objects) == 1
+    return scene.objects[0]
+
+
+def write_scene(tmp_path: Path, objects: list[dict], name: str = "scene.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({"objects": objects, "cameras": [CAMERA]}, sort_keys=False))
+    return path
+
+
+def rel(target: Path, start: Path) -> str:
+    """``target`` relative to the folder ``start`` (scene files name meshes relative to themselves)."""
+    return os.path.relpath(target, start)
+
+
+def obj_vertices(path: Path) -> np.ndarray:
+    """The ``v x y z`` lines of an OBJ file, parsed independently of the loader."""
+    pat = re.compile(r"^v\s+(\S+)\s+(\S+)\s+(\S+)", re.MULTILINE)
+    return np.array([[float(c) for c in m] for m in pat.findall(path.read_text())], dtype=np.float64)
+
+
+def assert_bounds(actual, lo, hi, atol=0.0):
+    np.testing.assert_allclose(np.asarray(actual), np.array([lo, hi], dtype=np.float64), rtol=0.0, atol=atol)
+
+
+def tri_set(vertices: np.ndarray, faces: np.ndarray) -> set:
+    """Triangles as sets of corner coordinates: independent of vertex numbering and corner rotation."""
+    return {frozenset(map(tuple, vertices[f].tolist())) for f in faces}
+
+
+# ---------------------------------------------------------------- 1. shipped scenes
+
+
+def test_shipped_scenes_exist():
+    # the project ships scenes/*.yaml; an empty glob would silently skip the parametrized tests below
+    assert len(SHIPPED) >= 1
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_scene_loads(path):
+    scene = load_scene(path)
+    assert len(scene.cameras) >= 1
+    assert scene.triangle_count > 0
+    for obj in scene.objects:
+        assert len(obj.faces) > 0
+        assert np.all(np.isfinite(obj.vertices))
+
+
+# Triangle counts that follow from each shipped file's own parameters (closed forms of section 2 below:
+# plane 2, box 12, stairs 12*steps, icosphere 20*4**s, trimesh cylinder 4*sections, dome 2*S*(R-1) + S)
+# and, for meshes, from SOURCES.md (bunny 6966, spot 5856, teapot 6320, Cornell box 36).
+SHIPPED_TRIANGLES = {
+    "bunny": 2 + 6966,
+    "cluttered": 2 + 12 * 5 + 12 + 12 + 4 * 48 + 20 * 4**4 + 5856 + 6320,
+    "cornell": 36,
+    "dome": 2 + (2 * 96 * (48 - 1) + 96),
+    "groove": 4,
+    "sphere_on_plane": 2 + 20 * 4**5,
+}
+
+
+@pytest.mark.parametrize("stem", sorted(SHIPPED_TRIANGLES))
+def test_shipped_scene_triangle_count(stem):
+    scene = load_scene(SCENE_DIR / f"{stem}.yaml")
+    assert scene.triangle_count == SHIPPED_TRIANGLES[stem]
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_cli_scene_json(path, capsys):
+    rc = main(["scene", str(path), "--json"])
+    captured = capsys.readouterr()
+    assert rc == 0
+    assert captured.err == ""
+    info = json.loads(captured.out)
+    assert {"name", "triangles", "bounds", "objects", "cameras"} <= info.keys()
+    assert isinstance(info["name"], str) and info["name"]
+    assert info["triangles"] > 0
+    assert len(info["cameras"]) >= 1
+    assert len(info["objects"]) >= 1
+    for o in info["objects"]:
+        assert {"name", "shape", "triangles", "bounds"} <= o.keys()
+        assert o["triangles"] > 0
+        assert np.asarray(o["bounds"]).shape == (2, 3)
+    # the scene's totals are the sums/unions of its objects' (definition of triangles and bounds)
+    assert info["triangles"] == sum(o["triangles"] for o in info["objects"])
+    ob = np.asarray([o["bounds"] for o in info["objects"]])
+    assert info["bounds"] == [ob[:, 0].min(axis=0).tolist(), ob[:, 1].max(axis=0).tolist()]
+    # and agree with the loader called directly
+    scene = load_scene(path)
+    assert info["triangles"] == scene.triangle_count
+    assert [c["name"] for c in info["cameras"]] == [c.name for c in scene.cameras]
+    # the file's own YAML names its objects and cameras (names are optional for objects)
+    data = yaml.safe_load(path.read_text())
+    assert len(info["objects"]) == len(data["objects"])
+    assert [o["shape"] for o in info["objects"]] == [o["shape"] for o in data["objects"]]
+    assert [c["name"] for c in info["cameras"]] == [c["name"] for c in data["cameras"]]
+
+
+# ---------------------------------------------------------------- 2. procedural shapes
+
+
+@pytest.mark.parametrize("size", [(10.0, 10.0), (3.0, 7.0)])
+def test_plane(size):
+    m = one({"shape": "plane", "size": list(size)})
+    # closed form: y = 0, centred, x in +-size[0]/2, z in +-size[1]/2; two triangles
+    assert len(m.faces) == 2
+    assert np.all(m.vertices[:, 1] == 0.0)
+    assert_bounds(m.bounds, [-size[0] / 2, 0, -size[1] / 2], [size[0] / 2, 0, size[1] / 2])
+
+
+def test_plane_default_size():
+    # schema.py: PlaneShape.size defaults to (10, 10)
+    assert_bounds(one({"shape": "plane"}).bounds, [-5, 0, -5], [5, 0, 5])
+
+
+def test_box():
+    m = one({"shape": "box", "size": [1.0, 2.0, 3.0]})
+    # closed form: centred, half extents size/2; 6 faces x 2 triangles
+    assert len(m.faces) == 12
+    assert_bounds(m.bounds, [-0.5, -1.0, -1.5], [0.5, 1.0, 1.5])
+
+
+@pytest.mark.parametrize("radius,subdivisions", [(2.0, 2), (0.5, 1), (1.0, 3)])
+def test_sphere(radius, subdivisions):
+    m = one({"shape": "sphere", "radius": radius, "subdivisions": subdivisions})
+    # icosphere: 20 * 4**s triangles; every vertex on the sphere; from one subdivision on, the midpoint
+    # of the icosahedron edge (phi, 0, +-1) is (1, 0, 0) after projection, so the bounds are +-r
+    assert len(m.faces) == 20 * 4**subdivisions
+    np.testing.assert_allclose(np.linalg.norm(m.vertices, axis=1), radius, rtol=EPS, atol=0)
+    assert_bounds(m.bounds, [-radius] * 3, [radius] * 3, atol=EPS)
+
+
+@pytest.mark.parametrize("radius,height,sections", [(0.5, 2.0, 64), (1.5, 0.5, 16)])
+def test_cylinder(radius, height, sections):
+    m = one({"shape": "cylinder", "radius": radius, "height": height, "sections": sections})
+    # closed form: axis y, centred: y in +-height/2; sections divisible by 4 put rim vertices on the x and z axes
+    assert_bounds(m.bounds, [-radius, -height / 2, -radius], [radius, height / 2, radius], atol=EPS)
+    # every rim vertex at distance radius from the axis or on the axis (cap centres)
+    rho = np.hypot(m.vertices[:, 0], m.vertices[:, 2])
+    assert np.all((np.abs(rho - radius) < EPS) | (rho < EPS))
+    # sides 2 per section, two caps of one triangle per section
+    assert len(m.faces) == 4 * sections
+
+
+@pytest.mark.parametrize("radius,sections,rings", [(1.0, 96, 48), (2.0, 8, 3), (0.7, 5, 1)])
+def test_dome(radius, sections, rings):
+    m = one({"shape": "dome", "radius": radius, "sections": sections, "rings": rings})
+    # closed form: two triangles per section between consecutive rings, one fan triangle per section at the pole
+    assert len(m.faces) == 2 * sections * (rings - 1) + sections
+    np.testing.assert_allclose(np.linalg.norm(m.vertices, axis=1), radius, rtol=EPS, atol=0)
+    # upper hemisphere: rim on y = 0 (cos(pi/2) rounding), pole at y = r
+    assert abs(m.bounds[0, 1]) < EPS
+    assert m.bounds[1, 1] == radius
+    assert np.all(m.vertices[:, 1] > -EPS)
+
+
+@pytest.mark.parametrize(
+    "opening,width,length,y,z",
+    [
+        (90.0, 1.5, 6.0, 1.5 * math.sqrt(0.5), 1.5 * math.sqrt(0.5)),  # cos 45 = sin 45 = sqrt(1/2)
+        (60.0, 2.0, 4.0, math.sqrt(3.0), 1.0),  # 2 cos 30 = sqrt 3, 2 sin 30 = 1
+        (120.0, 1.0, 1.0, 0.5, math.sqrt(3.0) / 2),  # cos 60 = 1/2, sin 60 = sqrt(3)/2
+    ],
+)
+def test_groove(opening, width, length, y, z):
+    m = one({"shape": "groove", "opening_deg": opening, "width": width, "length": length})
+    # closed form: crease on the x axis (y = 0), rims at y = w cos(a/2), z = +-w sin(a/2); two quads
+    assert len(m.faces) == 4
+    assert_bounds(m.bounds, [-length / 2, 0, -z], [length / 2, y, z], atol=EPS)
+
+
+@pytest.mark.parametrize("steps,h,d,w", [(4, 0.25, 0.5, 2.0), (1, 1.0, 1.0, 1.0), (5, 0.2, 0.4, 1.6)])
+def test_stairs(steps, h, d, w):
+    m = one({"shape": "stairs", "steps": steps, "step_height": h, "step_depth": d, "width": w})
+    # closed form: one box per step, from y = 0 to steps*h at the top, rising towards -z over steps*d
+    assert len(m.faces) == 12 * steps
+    assert_bounds(m.bounds, [-w / 2, 0, -steps * d], [w / 2, steps * h, 0], atol=EPS)
+
+
+def test_yaml_file_and_dict_give_the_same_mesh(tmp_path):
+    obj = {"shape": "groove", "opening_deg": 70.0, "width": 1.2, "length": 3.0}
+    from_file = load_scene(write_scene(tmp_path, [obj])).objects[0]
+    from_dict = one(obj)
+    assert np.array_equal(from_file.vertices, from_dict.vertices)
+    assert np.array_equal(from_file.faces, from_dict.faces)
+
+
+def test_object_names(tmp_path):
+    scene = load_scene(write_scene(tmp_path, [{"shape": "box"}, {"shape": "plane", "name": "floor"}]))
+    # loader.py: an unnamed object is called shape + index
+    assert [o.name for o in scene.objects] == ["box0", "floor"]
+    # the scene's name defaults to the file's stem (scene.yaml, written above)
+    assert scene.name == "scene"
+
+
+# ---------------------------------------------------------------- 3. transforms
+
+
+def test_box_rotated_about_y_then_translated():
+    m = one({"shape": "box", "size": [2, 1, 1], "transform": {"rotate": [0, 90, 0], "translate": [1, 2, 3]}})
+    # a quarter turn about y swaps the x and z extents: half sizes (0.5, 0.5, 1), then moved by (1, 2, 3)
+    assert_bounds(m.bounds, [0.5, 1.5, 2.0], [1.5, 2.5, 4.0], atol=EPS)
+
+
+def test_non_uniform_scale():
+    m = one({"shape": "box", "size": [1, 1, 1], "transform": {"scale": [2, 3, 4]}})
+    # unit box scaled per axis: half sizes 1, 1.5, 2
+    assert_bounds(m.bounds, [-1, -1.5, -2], [1, 1.5, 2])
+
+
+def test_scale_before_rotate():
+    m = one({"shape": "box", "transform": {"scale": [2, 1, 1], "rotate": [0, 90, 0]}})
+    # scale first stretches x to 2, the quarter turn about y then moves that extent onto z;
+    # rotate-then-scale would leave x at 2 and z at 1
+    assert_bounds(m.bounds, [-0.5, -0.5, -1.0], [0.5, 0.5, 1.0], atol=EPS)
+
+
+def test_translate_is_not_scaled():
+    m = one({"shape": "box", "transform": {"scale": 2, "translate": [1, 0, 0]}})
+    # unit box doubled (half size 1), then moved by 1 along x: translation applied last, unscaled
+    assert_bounds(m.bounds, [0, -1, -1], [2, 1, 1])
+
+
+# stairs before the transform (section 2): x in +-w/2, y in [0, H], z in [-L, 0]; H = 2 * 0.5, L = 2 * 0.75, w = 2
+STAIRS = {"shape": "stairs", "steps": 2, "step_height": 0.5, "step_depth": 0.75, "width": 2.0}
+
+
+@pytest.mark.parametrize(
+    "rotate,lo,hi",
+    [
+        # right-handed Ry(90): (x, y, z) -> (z, y, -x)
+        ([0, 90, 0], [-1.5, 0, -1], [0, 1, 1]),
+        # Rx(90): (x, y, z) -> (x, -z, y)
+        ([90, 0, 0], [-1, 0, 0], [1, 1.5, 1]),
+        # Rz(90): (x, y, z) -> (-y, x, z)
+        ([0, 0, 90], [-1, -1, -1.5], [0, 1, 0]),
+        # x first, then y: Ry(Rx(p)) = (y, -z, -x); the other order would give (z, x, y)
+        ([90, 90, 0], [0, 0, -1], [1, 1.5, 1]),
+    ],
+)
+def test_rotation_direction_and_order(rotate, lo, hi):
+    m = one(dict(STAIRS, transform={"rotate": rotate}))
+    assert_bounds(m.bounds, lo, hi, atol=EPS)
+
+
+def test_general_transform_matches_textbook_matrices():
+    ax, ay, az = (math.radians(a) for a in (30.0, 45.0, 60.0))
+    # standard right-handed rotation matrices about x, y and z
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
+    s = np.diag([2.0, 0.5, 3.0])
+    t = np.array([0.25, -1.0, 4.0])
+    # shapes.py: the plane's corners, in this order, for size (2, 4)
+    corners = np.array([[-1, 0, -2], [-1, 0, 2], [1, 0, 2], [1, 0, -2]], dtype=np.float64)
+    expected = corners @ (rz @ ry @ rx @ s).T + t
+    m = one({"shape": "plane", "size": [2, 4],
+             "transform": {"scale": [2.0, 0.5, 3.0], "rotate": [30, 45, 60], "translate": t.tolist()}})
+    np.testing.assert_allclose(m.vertices, expected, rtol=0, atol=EPS)
+
+
+# ---------------------------------------------------------------- 4. OBJ with negative indices
+
+# two groups, each indexing the vertices read so far with negative (relative) indices; the second with v/vt
+NEG_OBJ = """\
+# hand-written: relative face indices
+g quad
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+f -4 -3 -2 -1
+g tri
+v 0 0 2
+v 2 0 2
+v 0 3 2
+vt 0 0
+vt 1 0
+vt 0 1
+f -3/-3 -2/-2 -1/-1
+"""
+# from the text above: -4..-1 after four vertices are vertices 0..3, fan-triangulated (0,1,2), (0,2,3);
+# -3..-1 after seven vertices are 4, 5, 6
+NEG_VERTICES = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 2], [2, 0, 2], [0, 3, 2]], dtype=float)
+NEG_FACES = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+
+
+def test_obj_negative_indices(tmp_path):
+    (tmp_path / "neg.obj").write_text(NEG_OBJ)
+    m = load_scene(write_scene(tmp_path, [{"shape": "mesh", "path": "neg.obj"}])).objects[0]
+    assert len(m.faces) == 3
+    assert np.array_equal(m.vertices, NEG_VERTICES)
+    assert np.array_equal(m.faces, NEG_FACES)
+    # min/max of the v lines above
+    assert_bounds(m.bounds, [0, 0, 0], [2, 3, 2])
+    assert m.shape == "mesh"
+    assert m.source == "neg.obj"
+
+
+def test_trimesh_alone_gets_negative_indices_wrong(tmp_path):
+    # why meshio.read_obj exists (meshio.py docstring, SOURCES.md); checked with the installed trimesh
+    path = tmp_path / "neg.obj"
+    path.write_text(NEG_OBJ)
+    tm = trimesh.load(path, force="mesh", process=False)
+    assert tri_set(np.asarray(tm.vertices), np.asarray(tm.faces)) != tri_set(NEG_VERTICES, NEG_FACES)
+    # SOURCES.md's own check: a two-triangle file comes back as one triangle twice
+    two = tmp_path / "two.obj"
+    two.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 0 0 2\nv 1 0 2\nv 0 1 2\nf -3 -2 -1\n")
+    tm = trimesh.load(two, force="mesh", process=False)
+    tris = np.asarray(tm.vertices)[np.asarray(tm.faces)]
+    assert len(tris) == 2 and np.array_equal(tris[0], tris[1])
+    # while the loader returns the two different triangles written in the file
+    m = load_scene(write_scene(tmp_path, [{"shape": "mesh", "path": "two.obj"}])).objects[0]
+    assert tri_set(m.vertices, m.faces) == {
+        frozenset({(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)}),
+        frozenset({(0.0, 0.0, 2.0), (1.0, 0.0, 2.0), (0.0, 1.0, 2.0)}),
+    }
+
+
+def test_cornell_box_obj(tmp_path):
+    cornell = SHARED / "cornellbox-original.obj"
+    path = write_scene(tmp_path, [{"shape": "mesh", "path": rel(cornell, tmp_path)}])
+    m = load_scene(path).objects[0]
+    # SOURCES.md: 36 triangles
+    assert len(m.faces) == 36
+    v = obj_vertices(cornell)
+    assert_bounds(m.bounds, v.min(axis=0), v.max(axis=0))
+    # trimesh resolves the relative indices against the end of the file: different geometry (SOURCES.md)
+    tm = trimesh.load(cornell, force="mesh", process=False)
+    assert not np.array_equal(np.asarray(tm.bounds), m.bounds)
+
+
+# ---------------------------------------------------------------- 5. other formats
+
+
+@pytest.mark.parametrize("ext", ["ply", "glb", "stl", "off"])
+def test_trimesh_formats(tmp_path, ext):
+    extents = (1.0, 2.0, 3.0)
+    trimesh.creation.box(extents=extents).export(tmp_path / f"box.{ext}")
+    m = load_scene(write_scene(tmp_path, [{"shape": "mesh", "path": f"box.{ext}"}])).objects[0]
+    # the box written above: 12 triangles, centred, half extents (0.5, 1, 1.5)
+    assert len(m.faces) == 12
+    assert_bounds(m.bounds, [-0.5, -1.0, -1.5], [0.5, 1.0, 1.5], atol=EPS)
+
+
+def test_bunny_off(tmp_path):
+    bunny = SHARED / "bunny.off"
+    m = load_scene(write_scene(tmp_path, [{"shape": "mesh", "path": rel(bunny, tmp_path)}])).objects[0]
+    # SOURCES.md: 6,966 triangles
+    assert len(m.faces) == 6966
+    # the file's own header (OFF / V F E) and vertex lines
+    lines = bunny.read_text().split("\n")
+    assert lines[0].strip() == "OFF"
+    nv, nf, _ = (int(x) for x in lines[1].split())
+    assert nf == 6966
+    v = np.array([[float(c) for c in ln.split()[:3]] for ln in lines[2 : 2 + nv]])
+    assert len(m.vertices) == nv
+    assert_bounds(m.bounds, v.min(axis=0), v.max(axis=0))
+
+
+# ---------------------------------------------------------------- 6. normals
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        {"shape": "sphere", "radius": 1.5, "subdivisions": 2},
+        {"shape": "box", "size": [1, 2, 3]},
+        {"shape": "cylinder", "sections": 16},
+        {"shape": "dome", "sections": 12, "rings": 4},
+        {"shape": "stairs", "steps": 3},
+    ],
+    ids=lambda o: o["shape"],
+)
+def test_vertex_normals_are_unit(obj):
+    m = one(dict(obj, normals="vertex"))
+    assert m.normals_mode == "vertex"
+    assert m.vertex_normals.shape == m.vertices.shape
+    np.testing.assert_allclose(np.linalg.norm(m.vertex_normals, axis=1), 1.0, rtol=0, atol=EPS)
+
+
+def test_sphere_vertex_normals_point_outwards():
+    m = one({"shape": "sphere", "radius": 2.0, "subdivisions": 2, "normals": "vertex"})
+    # a convex mesh wound counter-clockwise from outside (shapes.py): every normal has a positive radial part
+    assert np.all(np.einsum("ij,ij->i", m.vertex_normals, m.vertices) > 0)
+
+
+def test_plane_vertex_normals_after_rotation():
+    # flat plane, normal +y (shapes.py); a quarter turn about x takes +y to +z: Rx(90) (0, 1, 0) = (0, 0, 1)
+    m = one({"shape": "plane", "size": [2, 2], "normals": "vertex", "transform": {"rotate": [90, 0, 0]}})
+    np.testing.assert_allclose(m.vertex_normals, np.tile([0.0, 0.0, 1.0], (len(m.vertices), 1)), rtol=0, atol=EPS)
+
+
+@pytest.mark.parametrize("obj", [{"shape": "sphere", "subdivisions": 1}, {"shape": "plane"}])
+def test_face_normals_give_none(obj):
+    m = one(dict(obj, normals="face"))
+    assert m.vertex_normals is None
+    assert m.normals_mode == "face"
+    # schema.py: face is the default
+    assert one(obj).vertex_normals is None
+
+
+# ---------------------------------------------------------------- 7. bad input through the CLI
+
+GOOD_CAMERA = """\
+cameras:
+  - name: main
+    eye: [0, 1, 5]
+    target: [0, 0, 0]
+    resolution: [64, 48]
+"""
+BOX = "objects:\n  - shape: box\n"
+
+
+def cam(**repl) -> str:
+    """GOOD_CAMERA with ``key=(old, new)`` substitutions, or extra keys appended."""
+    text = GOOD_CAMERA
+    for key, value in repl.items():
+        if isinstance(value, tuple):
+            old, new = value
+            assert f"{key}: {old}" in text
+            text = text.replace(f"{key}: {old}", f"{key}: {new}")
+        else:
+            text += f"    {key}: {value}\n"
+    return text
+
+
+def mesh_scene(name: str) -> str:
+    return f"objects:\n  - shape: mesh\n    path: {name}\n" + GOOD_CAMERA
+
+
+def line_of(text: str, needle: str) -> int:
+    """1-based number of the first line of ``text`` holding ``needle`` (the file's own bytes)."""
+    return next(i for i, ln in enumerate(text.splitlines(), start=1) if needle in ln)
+
+
+def run_scene_cli(capsys, path) -> tuple[int, str, str]:
+    rc = main(["scene", str(path)])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+def assert_one_error(rc, out, err, path) -> str:
+    assert rc == 1
+    assert out == ""
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("aobench: error:")
+    assert str(path) in lines[0]
+    return lines[0]
+
+
+# (id, scene text, extra files {name: text}, substrings the message must hold; "{line:X}" means the line of X)
+BAD = [
+    ("yaml_syntax", "name: demo\ndescription: ok\nobjects: a: b\n" + GOOD_CAMERA, {},
+     ["{path}:3:", "YAML syntax error"]),
+    ("unknown_object_key", "objects:\n  - shape: box\n    colour: red\n" + GOOD_CAMERA, {},
+     ["{path}:{line:colour}:", "objects[0].colour", "unknown key"]),
+    ("unknown_camera_key", BOX + cam(focal=35), {}, ["{path}:{line:focal}:", "cameras[0].focal", "unknown key"]),
+    ("unknown_top_key", "colour: red\n" + BOX + GOOD_CAMERA, {}, ["{path}:1:", "colour", "unknown key"]),
+    ("missing_mesh", mesh_scene("nothere.obj"), {}, ["{dir}/nothere.obj", "not found", "objects[0].path"]),
+    ("nan_off", mesh_scene("nan.off"), {"nan.off": "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"},
+     ["objects[0]", "NaN", "1 vertices"]),
+    ("nan_obj", mesh_scene("nan.obj"), {"nan.obj": "v 0 0 0\nv 1 nan 0\nv 0 1 0\nv nan 1 1\nf 1 2 3\n"},
+     ["objects[0]", "NaN", "2 vertices"]),
+    ("no_faces", mesh_scene("nofaces.obj"), {"nofaces.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\n"},
+     ["objects[0]", "no faces"]),
+    ("resolution_0", BOX + cam(resolution=("[64, 48]", "[0, 48]")), {},
+     ["{path}:{line:resolution}:", "cameras[0].resolution[0]", "greater than or equal to 1"]),
+    ("resolution_16385", BOX + cam(resolution=("[64, 48]", f"[64, {MAX_RESOLUTION + 1}]")), {},
+     ["cameras[0].resolution[1]", f"less than or equal to {MAX_RESOLUTION}"]),
+    ("resolution_16385_width", BOX + cam(resolution=("[64, 48]", f"[{MAX_RESOLUTION + 1}, 48]")), {},
+     ["cameras[0].resolution[0]", f"less than or equal to {MAX_RESOLUTION}"]),
+    ("resolution_negative", BOX + cam(resolution=("[64, 48]", "[-64, 48]")), {},
+     ["cameras[0].resolution[0]", "greater than or equal to 1"]),
+    ("fov_y_0", BOX + cam(fov_y=0), {}, ["{path}:{line:fov_y}:", "cameras[0].fov_y", "greater than 0"]),
+    ("fov_y_180", BOX + cam(fov_y=180), {}, ["cameras[0].fov_y", "less than 180"]),
+    ("near_equals_far", BOX + cam(near=5, far=5), {}, ["cameras[0]", "near (5.0)", "far (5.0)"]),
+    ("near_beyond_far", BOX + cam(near=6, far=5), {}, ["cameras[0]", "near (6.0)", "far (5.0)"]),
+    ("eye_is_target", BOX + cam(eye=("[0, 1, 5]", "[0, 0, 0]")), {}, ["cameras[0]", "eye and target"]),
+    ("up_parallel", BOX + cam(eye=("[0, 1, 5]", "[0, 5, 0]")), {}, ["{path}:4:", "cameras[0]", "up [0.0, 1.0, 0.0] must not be zero or parallel"]),
+    # -4 names a vertex of the whole file (4 v lines) but not of the 3 read before the face (OBJ specification)
+    ("obj_index_beyond_vertices_read", mesh_scene("early.obj"), {"early.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 -2 -1\nv 1 1 1\n"},
+     ["objects[0].path", "{dir}/early.obj:4:", "face index -4", "3 vertices"]),
+    ("unknown_shape", "objects:\n  - shape: torus\n" + GOOD_CAMERA, {}, ["{path}:2:", "objects[0]", "'torus'"]),
+    ("top_level_list", "- shape: box\n- name: main\n", {}, ["mapping", "list"]),
+]
+
+
+@pytest.mark.parametrize("case", BAD, ids=[c[0] for c in BAD])
+def test_bad_scene_cli(tmp_path, capsys, case):
+    name, text, files, expected = case
+    for fname, body in files.items():
+        (tmp_path / fname).write_text(body)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    rc, out, err = run_scene_cli(capsys, path)
+    line = assert_one_error(rc, out, err, path)
+    for want in expected:
+        want = want.replace("{path}", str(path)).replace("{dir}", str(tmp_path.resolve()))
+        want = re.sub(r"\{line:(\w+)\}", lambda mt: str(line_of(text, mt.group(1) + ":")), want)
+        assert want in line, (want, line)
+    # and the same error reaches Python callers as a ConfigError
+    with pytest.raises(ConfigError):
+        load_scene(path)
+
+
+def test_missing_scene_file_cli(tmp_path, capsys):
+    path = tmp_path / "nope.yaml"
+    rc, out, err = run_scene_cli(capsys, path)
+    line = assert_one_error(rc, out, err, path)
+    assert "cannot read" in line
+
+
+def test_two_errors_give_two_lines(tmp_path, capsys):
+    text = "objects:\n  - shape: box\n    colour: red\n" + cam(fov_y=0)
+    path = tmp_path / "two.yaml"
+    path.write_text(text)
+    rc, out, err = run_scene_cli(capsys, path)
+    assert rc == 1 and out == "" and "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("aobench: error:")
+    assert all(str(path) in ln for ln in lines)
+    assert "objects[0].colour" in err and "cameras[0].fov_y" in err
+
+
+@pytest.mark.parametrize("res", [[MAX_RESOLUTION, 1], [1, MAX_RESOLUTION]])
+def test_resolution_limits_accepted(tmp_path, capsys, res):
+    # camera.py: MAX_RESOLUTION is the largest allowed side, 1 the smallest
+    path = tmp_path / "edge.yaml"
+    path.write_text(BOX + cam(resolution=("[64, 48]", json.dumps(res))))
+    assert main(["scene", str(path), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["cameras"][0]["resolution"] == res
+
+
+def test_missing_shared_mesh_names_its_path(tmp_path, capsys):
+    # SOURCES.md: a scene naming a shared mesh must fail clearly where the file is absent
+    path = tmp_path / "gone.yaml"
+    path.write_text(mesh_scene("../shared/scenes/absent.off"))
+    rc, out, err = run_scene_cli(capsys, path)
+    line = assert_one_error(rc, out, err, path)
+    assert str((tmp_path / "../shared/scenes/absent.off").resolve()) in line
+    assert "not found" in line
