@@ -197,6 +197,42 @@ def cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reference(args: argparse.Namespace) -> int:
+    from aobench.definition import AODefinition
+    from aobench.reference import save_reference, trace_reference
+    from aobench.scene import load_scene
+
+    try:
+        definition = AODefinition(radius=args.radius, falloff=args.falloff, weighting=args.weighting)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if not (args.target_stderr > 0):  # also refuses NaN
+        raise UserError(f"--target-stderr must be > 0, got {args.target_stderr}")
+    if args.max_spp < 1:
+        raise UserError(f"--max-spp must be >= 1, got {args.max_spp}")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UserError(f"--out must name a .npz file, got {out}")
+    scene = load_scene(args.scene)
+    camera = scene.camera(args.camera)
+    tty = sys.stderr.isatty()
+
+    def progress(passes: int, mean_stderr: float) -> None:
+        if tty:
+            print(f"\rpass {passes}: mean standard error {mean_stderr:.5f}", end="", file=sys.stderr, flush=True)
+
+    result = trace_reference(scene, camera, definition, target_stderr=args.target_stderr, max_spp=args.max_spp,
+                             seed=args.seed, progress=progress)
+    if tty:
+        print(file=sys.stderr)
+    save_reference(out, result, scene)
+    rate = result.rays / result.time_s / 1e6 if result.time_s > 0 else float("nan")
+    print(f"{scene.name}/{camera.name} {camera.width}x{camera.height}: {int(result.mask.sum())} hit pixels, "
+          f"{result.passes} passes x {result.spp_per_pass} spp, mean standard error {result.mean_stderr:.5f}, "
+          f"{result.rays / 1e6:.1f} M rays in {result.time_s:.2f} s ({rate:.1f} M rays/s, {result.variant}) -> {out}")
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 
 
@@ -224,6 +260,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("--plugin-path", action="append", default=[], type=Path)
     p.set_defaults(func=cmd_check_method)
+
+    from aobench.definition import FALLOFFS, WEIGHTINGS
+    from aobench.reference.integrator import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR
+
+    p = sub.add_parser("reference", help="path-trace the ground-truth accessibility of a scene (Mitsuba 3)")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--camera", default=None, help="camera name (default: the first)")
+    p.add_argument("--radius", type=float, default=1.0, help="AO radius R in scene units (default 1)")
+    p.add_argument("--falloff", default="linear", help=f"one of {', '.join(FALLOFFS)} (default linear)")
+    p.add_argument("--weighting", default="uniform", help=f"one of {', '.join(WEIGHTINGS)} (default uniform)")
+    p.add_argument("--target-stderr", type=float, default=DEFAULT_TARGET_STDERR,
+                   help=f"stop when the mean standard error over hit pixels is at most this (default {DEFAULT_TARGET_STDERR})")
+    p.add_argument("--max-spp", type=int, default=DEFAULT_MAX_SPP, help=f"sample cap per pixel (default {DEFAULT_MAX_SPP})")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="output .npz file")
+    p.set_defaults(func=cmd_reference)
 
     p = sub.add_parser("preview", help="write depth and normal previews (PNG) of scenes")
     p.add_argument("scenes", nargs="*", type=Path, help="scene files (default: every shipped scene)")

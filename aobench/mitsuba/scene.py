@@ -83,11 +83,16 @@ def mitsuba_scene(scene: Scene, camera: Camera, bsdf: dict | None = None, extra:
 
 def pixel_centre_rays(mi_scene, camera: Camera):
     """One primary ray per pixel centre, pixels in row-major order from the top-left."""
+    return pixel_centre_rays_range(mi_scene, camera, 0, camera.width * camera.height)
+
+
+def pixel_centre_rays_range(mi_scene, camera: Camera, first: int, count: int):
+    """Primary rays through the centres of pixels first .. first + count - 1 (row-major from the top-left)."""
     import drjit as dr
     import mitsuba as mi
 
     w, h = camera.resolution
-    idx = dr.arange(mi.UInt32, w * h)
+    idx = dr.arange(mi.UInt32, count) + dr.opaque(mi.UInt32, first)
     x = mi.Float(idx % w) + 0.5
     y = mi.Float(idx // w) + 0.5
     sensor = mi_scene.sensors()[0]

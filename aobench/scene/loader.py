@@ -288,4 +288,5 @@ def scene_from_dict(data: dict, base_dir: Path | None = None) -> Scene:
     except ValidationError as exc:
         raise ConfigError(_validation_message("<scene>", exc, data, None)) from None
     fake = (base_dir / "inline.yaml") if base_dir else None
-    return build_scene(spec, fake, yaml.safe_dump(data).encode())
+    # the validated spec (plain Python numbers) keys the content hash
+    return build_scene(spec, fake, spec.model_dump_json().encode())
