@@ -221,15 +221,24 @@ def cmd_reference(args: argparse.Namespace) -> int:
         if tty:
             print(f"\rpass {passes}: mean standard error {mean_stderr:.5f}", end="", file=sys.stderr, flush=True)
 
-    result = trace_reference(scene, camera, definition, target_stderr=args.target_stderr, max_spp=args.max_spp,
-                             seed=args.seed, progress=progress)
+    result = trace_reference(
+        scene,
+        camera,
+        definition,
+        target_stderr=args.target_stderr,
+        max_spp=args.max_spp,
+        seed=args.seed,
+        progress=progress,
+    )
     if tty:
         print(file=sys.stderr)
     save_reference(out, result, scene)
     rate = result.rays / result.time_s / 1e6 if result.time_s > 0 else float("nan")
-    print(f"{scene.name}/{camera.name} {camera.width}x{camera.height}: {int(result.mask.sum())} hit pixels, "
-          f"{result.passes} passes x {result.spp_per_pass} spp, mean standard error {result.mean_stderr:.5f}, "
-          f"{result.rays / 1e6:.1f} M rays in {result.time_s:.2f} s ({rate:.1f} M rays/s, {result.variant}) -> {out}")
+    print(
+        f"{scene.name}/{camera.name} {camera.width}x{camera.height}: {int(result.mask.sum())} hit pixels, "
+        f"{result.passes} passes x {result.spp_per_pass} spp, mean standard error {result.mean_stderr:.5f}, "
+        f"{result.rays / 1e6:.1f} M rays in {result.time_s:.2f} s ({rate:.1f} M rays/s, {result.variant}) -> {out}"
+    )
     return 0
 
 
@@ -270,9 +279,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radius", type=float, default=1.0, help="AO radius R in scene units (default 1)")
     p.add_argument("--falloff", default="linear", help=f"one of {', '.join(FALLOFFS)} (default linear)")
     p.add_argument("--weighting", default="uniform", help=f"one of {', '.join(WEIGHTINGS)} (default uniform)")
-    p.add_argument("--target-stderr", type=float, default=DEFAULT_TARGET_STDERR,
-                   help=f"stop when the mean standard error over hit pixels is at most this (default {DEFAULT_TARGET_STDERR})")
-    p.add_argument("--max-spp", type=int, default=DEFAULT_MAX_SPP, help=f"sample cap per pixel (default {DEFAULT_MAX_SPP})")
+    p.add_argument(
+        "--target-stderr",
+        type=float,
+        default=DEFAULT_TARGET_STDERR,
+        help=f"stop when the mean standard error over hit pixels is at most this (default {DEFAULT_TARGET_STDERR})",
+    )
+    p.add_argument(
+        "--max-spp", type=int, default=DEFAULT_MAX_SPP, help=f"sample cap per pixel (default {DEFAULT_MAX_SPP})"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output .npz file")
     p.set_defaults(func=cmd_reference)

@@ -293,8 +293,13 @@ def test_general_transform_matches_textbook_matrices():
     # shapes.py: the plane's corners, in this order, for size (2, 4)
     corners = np.array([[-1, 0, -2], [-1, 0, 2], [1, 0, 2], [1, 0, -2]], dtype=np.float64)
     expected = corners @ (rz @ ry @ rx @ s).T + t
-    m = one({"shape": "plane", "size": [2, 4],
-             "transform": {"scale": [2.0, 0.5, 3.0], "rotate": [30, 45, 60], "translate": t.tolist()}})
+    m = one(
+        {
+            "shape": "plane",
+            "size": [2, 4],
+            "transform": {"scale": [2.0, 0.5, 3.0], "rotate": [30, 45, 60], "translate": t.tolist()},
+        }
+    )
     np.testing.assert_allclose(m.vertices, expected, rtol=0, atol=EPS)
 
 
@@ -492,36 +497,76 @@ def assert_one_error(rc, out, err, path) -> str:
 
 # (id, scene text, extra files {name: text}, substrings the message must hold; "{line:X}" means the line of X)
 BAD = [
-    ("yaml_syntax", "name: demo\ndescription: ok\nobjects: a: b\n" + GOOD_CAMERA, {},
-     ["{path}:3:", "YAML syntax error"]),
-    ("unknown_object_key", "objects:\n  - shape: box\n    colour: red\n" + GOOD_CAMERA, {},
-     ["{path}:{line:colour}:", "objects[0].colour", "unknown key"]),
+    (
+        "yaml_syntax",
+        "name: demo\ndescription: ok\nobjects: a: b\n" + GOOD_CAMERA,
+        {},
+        ["{path}:3:", "YAML syntax error"],
+    ),
+    (
+        "unknown_object_key",
+        "objects:\n  - shape: box\n    colour: red\n" + GOOD_CAMERA,
+        {},
+        ["{path}:{line:colour}:", "objects[0].colour", "unknown key"],
+    ),
     ("unknown_camera_key", BOX + cam(focal=35), {}, ["{path}:{line:focal}:", "cameras[0].focal", "unknown key"]),
     ("unknown_top_key", "colour: red\n" + BOX + GOOD_CAMERA, {}, ["{path}:1:", "colour", "unknown key"]),
     ("missing_mesh", mesh_scene("nothere.obj"), {}, ["{dir}/nothere.obj", "not found", "objects[0].path"]),
-    ("nan_off", mesh_scene("nan.off"), {"nan.off": "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"},
-     ["objects[0]", "NaN", "1 vertices"]),
-    ("nan_obj", mesh_scene("nan.obj"), {"nan.obj": "v 0 0 0\nv 1 nan 0\nv 0 1 0\nv nan 1 1\nf 1 2 3\n"},
-     ["objects[0]", "NaN", "2 vertices"]),
-    ("no_faces", mesh_scene("nofaces.obj"), {"nofaces.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\n"},
-     ["objects[0]", "no faces"]),
-    ("resolution_0", BOX + cam(resolution=("[64, 48]", "[0, 48]")), {},
-     ["{path}:{line:resolution}:", "cameras[0].resolution[0]", "greater than or equal to 1"]),
-    ("resolution_16385", BOX + cam(resolution=("[64, 48]", f"[64, {MAX_RESOLUTION + 1}]")), {},
-     ["cameras[0].resolution[1]", f"less than or equal to {MAX_RESOLUTION}"]),
-    ("resolution_16385_width", BOX + cam(resolution=("[64, 48]", f"[{MAX_RESOLUTION + 1}, 48]")), {},
-     ["cameras[0].resolution[0]", f"less than or equal to {MAX_RESOLUTION}"]),
-    ("resolution_negative", BOX + cam(resolution=("[64, 48]", "[-64, 48]")), {},
-     ["cameras[0].resolution[0]", "greater than or equal to 1"]),
+    (
+        "nan_off",
+        mesh_scene("nan.off"),
+        {"nan.off": "OFF\n3 1 0\n0 0 0\nnan 0 0\n0 1 0\n3 0 1 2\n"},
+        ["objects[0]", "NaN", "1 vertices"],
+    ),
+    (
+        "nan_obj",
+        mesh_scene("nan.obj"),
+        {"nan.obj": "v 0 0 0\nv 1 nan 0\nv 0 1 0\nv nan 1 1\nf 1 2 3\n"},
+        ["objects[0]", "NaN", "2 vertices"],
+    ),
+    ("no_faces", mesh_scene("nofaces.obj"), {"nofaces.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\n"}, ["objects[0]", "no faces"]),
+    (
+        "resolution_0",
+        BOX + cam(resolution=("[64, 48]", "[0, 48]")),
+        {},
+        ["{path}:{line:resolution}:", "cameras[0].resolution[0]", "greater than or equal to 1"],
+    ),
+    (
+        "resolution_16385",
+        BOX + cam(resolution=("[64, 48]", f"[64, {MAX_RESOLUTION + 1}]")),
+        {},
+        ["cameras[0].resolution[1]", f"less than or equal to {MAX_RESOLUTION}"],
+    ),
+    (
+        "resolution_16385_width",
+        BOX + cam(resolution=("[64, 48]", f"[{MAX_RESOLUTION + 1}, 48]")),
+        {},
+        ["cameras[0].resolution[0]", f"less than or equal to {MAX_RESOLUTION}"],
+    ),
+    (
+        "resolution_negative",
+        BOX + cam(resolution=("[64, 48]", "[-64, 48]")),
+        {},
+        ["cameras[0].resolution[0]", "greater than or equal to 1"],
+    ),
     ("fov_y_0", BOX + cam(fov_y=0), {}, ["{path}:{line:fov_y}:", "cameras[0].fov_y", "greater than 0"]),
     ("fov_y_180", BOX + cam(fov_y=180), {}, ["cameras[0].fov_y", "less than 180"]),
     ("near_equals_far", BOX + cam(near=5, far=5), {}, ["cameras[0]", "near (5.0)", "far (5.0)"]),
     ("near_beyond_far", BOX + cam(near=6, far=5), {}, ["cameras[0]", "near (6.0)", "far (5.0)"]),
     ("eye_is_target", BOX + cam(eye=("[0, 1, 5]", "[0, 0, 0]")), {}, ["cameras[0]", "eye and target"]),
-    ("up_parallel", BOX + cam(eye=("[0, 1, 5]", "[0, 5, 0]")), {}, ["{path}:4:", "cameras[0]", "up [0.0, 1.0, 0.0] must not be zero or parallel"]),
+    (
+        "up_parallel",
+        BOX + cam(eye=("[0, 1, 5]", "[0, 5, 0]")),
+        {},
+        ["{path}:4:", "cameras[0]", "up [0.0, 1.0, 0.0] must not be zero or parallel"],
+    ),
     # -4 names a vertex of the whole file (4 v lines) but not of the 3 read before the face (OBJ specification)
-    ("obj_index_beyond_vertices_read", mesh_scene("early.obj"), {"early.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 -2 -1\nv 1 1 1\n"},
-     ["objects[0].path", "{dir}/early.obj:4:", "face index -4", "3 vertices"]),
+    (
+        "obj_index_beyond_vertices_read",
+        mesh_scene("early.obj"),
+        {"early.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 -2 -1\nv 1 1 1\n"},
+        ["objects[0].path", "{dir}/early.obj:4:", "face index -4", "3 vertices"],
+    ),
     ("unknown_shape", "objects:\n  - shape: torus\n" + GOOD_CAMERA, {}, ["{path}:2:", "objects[0]", "'torus'"]),
     ("top_level_list", "- shape: box\n- name: main\n", {}, ["mapping", "list"]),
 ]

@@ -107,10 +107,9 @@ def pixel_centre_rays_range(mi_scene, camera: Camera, first: int, count: int):
 
 def facing_shading_normal(si, ray):
     """The shading normal flipped to face the ray's origin (the G-buffer's two-sided rule)."""
-    import drjit as dr
+    from aobench.reference.estimator import facing_normals
 
-    back = dr.dot(si.n, ray.d) > 0
-    return dr.select(back, -si.sh_frame.n, si.sh_frame.n)
+    return facing_normals(si, ray)[1]
 
 
 def primary_hits(scene: Scene, camera: Camera, mi_scene=None) -> dict[str, np.ndarray]:
@@ -124,10 +123,9 @@ def primary_hits(scene: Scene, camera: Camera, mi_scene=None) -> dict[str, np.nd
     si = mi_scene.ray_intersect(ray)
     w, h = camera.resolution
     mask = np.asarray(si.is_valid()).reshape(h, w)
-    p = np.asarray(si.p).T.reshape(h, w, 3) if np.asarray(si.p).shape[0] == 3 else np.asarray(si.p).reshape(h, w, 3)
-    n = facing_shading_normal(si, ray)
-    n = np.asarray(n)
-    n = n.T.reshape(h, w, 3) if n.shape[0] == 3 else n.reshape(h, w, 3)
+    # drjit 3-vectors convert to (3, N) arrays
+    p = np.asarray(si.p).T.reshape(h, w, 3)
+    n = np.asarray(facing_shading_normal(si, ray)).T.reshape(h, w, 3)
     depth = (-p[..., 2]).astype(np.float32)
     depth[~mask] = np.nan
     normal = n.astype(np.float32)

@@ -87,28 +87,49 @@ def trace_primary(mi_scene, camera: Camera, ray_budget: int = DEFAULT_RAY_BUDGET
         si = mi_scene.ray_intersect(ray)
         ng, ns = facing_normals(si, ray)
         hit = dr.compress(si.is_valid())
-        idx = mi.UInt32(first) + hit
-        values = [idx, dr.gather(mi.Point3f, si.p, hit), dr.gather(mi.Normal3f, ng, hit), dr.gather(mi.Normal3f, ns, hit)]
+        if dr.width(hit) == 0:
+            continue
+        idx = hit + first
+        values = [
+            idx,
+            dr.gather(mi.Point3f, si.p, hit),
+            dr.gather(mi.Normal3f, ng, hit),
+            dr.gather(mi.Normal3f, ns, hit),
+        ]
         dr.eval(*values)
         for key, v in zip(parts, values, strict=True):
             parts[key].append(np.asarray(v))
-    pixel = np.concatenate(parts["pixel"]).astype(np.uint32)
+    pixel = np.concatenate(parts["pixel"]).astype(np.uint32) if parts["pixel"] else np.zeros(0, np.uint32)
     mask = np.zeros(w * h, bool)
     mask[pixel] = True
 
     def vec(key: str, cls):
-        a = np.concatenate([x.reshape(-1, 3) if x.ndim == 2 and x.shape[1] == 3 else x.T.reshape(-1, 3)
-                            for x in parts[key]])
-        return cls(a[:, 0], a[:, 1], a[:, 2]) if len(a) else dr.zeros(cls, 0)
+        if not parts[key]:
+            return dr.zeros(cls, 0)
+        a = np.concatenate([x.T for x in parts[key]])  # drjit vectors convert to (3, N)
+        return cls(a[:, 0], a[:, 1], a[:, 2])
 
-    hits = PrimaryHits(mi.UInt32(pixel), vec("p", mi.Point3f), vec("ng", mi.Normal3f), vec("ns", mi.Normal3f),
-                       len(pixel), mask.reshape(h, w))
+    hits = PrimaryHits(
+        mi.UInt32(pixel),
+        vec("p", mi.Point3f),
+        vec("ng", mi.Normal3f),
+        vec("ns", mi.Normal3f),
+        len(pixel),
+        mask.reshape(h, w),
+    )
     dr.eval(hits.pixel, hits.p, hits.n_geo, hits.n_shading)
     return hits
 
 
-def ao_pass(mi_scene, hits: PrimaryHits, definition: AODefinition, spp: int, pass_index: int, seed: int,
-            ray_budget: int = DEFAULT_RAY_BUDGET) -> tuple[np.ndarray, int]:
+def ao_pass(
+    mi_scene,
+    hits: PrimaryHits,
+    definition: AODefinition,
+    spp: int,
+    pass_index: int,
+    seed: int,
+    ray_budget: int = DEFAULT_RAY_BUDGET,
+) -> tuple[np.ndarray, int]:
     """Mean of ``spp`` AO samples per hit pixel for one pass; (pass means float64, rays traced)."""
     import drjit as dr
     import mitsuba as mi
@@ -176,7 +197,9 @@ def trace_reference(
     hits = trace_primary(mi_scene, camera, ray_budget)
     w, h = camera.resolution
     if hits.count == 0:
-        warnings.warn(f"camera {camera.name!r} of scene {scene.name!r} sees no geometry", NoGeometryWarning, stacklevel=2)
+        warnings.warn(
+            f"camera {camera.name!r} of scene {scene.name!r} sees no geometry", NoGeometryWarning, stacklevel=2
+        )
 
     spp_per_pass = min(spp_per_pass, max_spp)
     max_passes = max(1, max_spp // spp_per_pass)

@@ -26,7 +26,9 @@ def unit_square(sample_index, pixel_id, pass_seed):
     """Point ``sample_index`` of R2, rotated by a hash of (pixel_id, pass_seed): an mi.Point2f in [0, 1)^2."""
     import mitsuba as mi
 
-    shift0, shift1 = mi.sample_tea_32(pixel_id, pass_seed, 12)  # 12 rounds: no visible correlation between neighbouring pixels
+    shift0, shift1 = mi.sample_tea_32(
+        pixel_id, pass_seed, 12
+    )  # 12 rounds: no visible correlation between neighbouring pixels
     u = sample_index * R2_A1 + shift0  # uint32 arithmetic wraps: exactly frac() in fixed point
     v = sample_index * R2_A2 + shift1
     return mi.Point2f(mi.Float(u >> 8) * _TO_UNIT, mi.Float(v >> 8) * _TO_UNIT)

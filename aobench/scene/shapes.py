@@ -49,15 +49,14 @@ def dome(radius: float = 1.0, sections: int = 64, rings: int = 32) -> tuple[np.n
     p, a = np.meshgrid(polar, azimuth, indexing="ij")
     ring_v = np.stack([np.sin(p) * np.cos(a), np.cos(p), -np.sin(p) * np.sin(a)], axis=-1).reshape(-1, 3)
     vertices = np.vstack([ring_v, [[0.0, 1.0, 0.0]]]) * radius
-    faces = []
-    for r in range(rings - 1):
-        for s in range(sections):
-            a0, a1 = r * sections + s, r * sections + (s + 1) % sections
-            b0, b1 = a0 + sections, a1 + sections
-            faces += [[a0, a1, b1], [a0, b1, b0]]
+    r, s = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
+    a0 = (r * sections + s).ravel()
+    a1 = (r * sections + (s + 1) % sections).ravel()
+    b0, b1 = a0 + sections, a1 + sections
     pole = len(vertices) - 1
-    last = (rings - 1) * sections
-    faces += [[last + s, last + (s + 1) % sections, pole] for s in range(sections)]
+    last = (rings - 1) * sections + np.arange(sections)
+    cap = np.stack([last, (rings - 1) * sections + (np.arange(sections) + 1) % sections, np.full(sections, pole)], 1)
+    faces = np.concatenate([np.stack([a0, a1, b1], 1), np.stack([a0, b1, b0], 1), cap]).reshape(-1, 3)
     return vertices, np.asarray(faces, dtype=np.int64)
 
 

@@ -1,0 +1,397 @@
+"""The ground-truth integrator against closed forms (BRIEF section 11), against Mitsuba's own path
+tracer, and the statistics of its hemisphere sampling."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from aobench.cli import main
+from aobench.definition import AODefinition
+from aobench.mitsuba import primary_hits
+from aobench.reference import load_reference, trace_reference
+from aobench.reference.integrator import NoGeometryWarning
+from aobench.scene import load_scene, scene_from_dict
+from tests.imagetools import edge_pixels
+
+WEIGHTINGS = ("uniform", "cosine")
+FALLOFFS = ("none", "linear", "quadratic")
+
+
+def _z_checks(estimate, stderr, expected, label):
+    """The issue's acceptance rule: >= 99% of pixels within 4 standard errors of the expected value,
+    and the mean error within 3 standard errors (of the mean) of zero."""
+    err = estimate - expected
+    z = np.abs(err) / stderr
+    within = float(np.mean(z < 4))
+    se_mean = float(np.sqrt(np.sum(stderr**2)) / err.size)
+    print(f"{label}: {err.size} pixels, {within:.4f} within 4 se, mean error {err.mean():+.2e} (se {se_mean:.1e})")
+    assert within >= 0.99, label
+    assert abs(err.mean()) <= 3 * se_mean, label
+
+
+# ---------------------------------------------------------------- closed forms
+
+
+def test_open_plane_reads_exactly_one():
+    """Closed form: nothing within R of an open plane, so A = 1 for every falloff and weighting."""
+    scene = scene_from_dict(
+        {
+            "objects": [{"shape": "plane", "size": [50, 50]}],
+            "cameras": [{"name": "c", "eye": [0.3, 2, 3], "target": [0, 0, 0], "resolution": [32, 24], "far": 50}],
+        }
+    )
+    for falloff in FALLOFFS:
+        for weighting in WEIGHTINGS:
+            r = trace_reference(scene, scene.camera(), AODefinition(1.0, falloff, weighting), max_spp=64)
+            assert r.mask.all()
+            assert np.all(r.accessibility == 1.0), (falloff, weighting)
+
+
+@pytest.fixture(scope="module")
+def dome_scene():
+    """The floor under a finely tessellated dome of radius 1 (sagitta below 5e-6), seen from inside
+    looking straight down at its centre through a 2 degree field: every pixel is within 0.009 of the
+    centre, where the hit distance differs from r by O(s^2 / r) < 1e-4."""
+    return scene_from_dict(
+        {
+            "objects": [
+                {"shape": "plane", "size": [8, 8]},
+                {"shape": "dome", "radius": 1.0, "sections": 1024, "rings": 256},
+            ],
+            "cameras": [
+                {
+                    "name": "down",
+                    "eye": [0, 0.5, 0],
+                    "target": [0, 0, 0],
+                    "up": [0, 0, -1],
+                    "fov_y": 2,
+                    "resolution": [16, 16],
+                    "near": 0.01,
+                    "far": 10,
+                }
+            ],
+        }
+    )
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize(
+    ("falloff", "radius", "expected"),
+    [
+        ("none", 2.0, 0.0),  # every direction hits within R: A = 1 - W(r) = 0
+        ("linear", 2.0, 0.5),  # A = r / R
+        ("quadratic", 2.0, 0.25),  # A = 1 - (1 - r^2 / R^2) = r^2 / R^2
+        ("linear", 0.5, 1.0),  # the dome lies beyond R: nothing counts
+    ],
+)
+def test_floor_under_a_dome(dome_scene, falloff, radius, expected, weighting):
+    """BRIEF section 11: at the centre of the floor under a dome of radius r < R, every direction
+    hits at distance r, so A = 1 - W(r), for either weighting."""
+    r = trace_reference(dome_scene, dome_scene.camera(), AODefinition(radius, falloff, weighting), target_stderr=0.001)
+    assert r.mask.all()
+    _z_checks(r.accessibility[r.mask], r.stderr[r.mask], expected, f"dome {falloff} R={radius} {weighting}")
+    # the only departures from the closed form are geometric and tiny (tessellation, ray offset, s^2)
+    assert np.max(np.abs(r.accessibility - expected)) < 2e-4
+
+
+@pytest.fixture(scope="module")
+def sphere_scene():
+    """A unit icosphere (subdivision 7, sagitta about 1e-5) resting on a floor, seen from above."""
+    height = 10.0
+    return scene_from_dict(
+        {
+            "objects": [
+                {"shape": "plane", "size": [200, 200]},
+                {"shape": "sphere", "radius": 1.0, "subdivisions": 7, "transform": {"translate": [0, 1, 0]}},
+            ],
+            "cameras": [
+                {
+                    "name": "top",
+                    "eye": [0, height, 0],
+                    "target": [0, 0, 0],
+                    "up": [0, 0, -1],
+                    "fov_y": float(2 * np.degrees(np.arctan(7 / height))),
+                    "resolution": [64, 64],
+                    "near": 0.1,
+                    "far": 100,
+                }
+            ],
+        }
+    )
+
+
+def _floor_pixels(camera, sphere_radius=1.0, margin=0.05):
+    """Floor points seen by each pixel (closed-form ray-plane intersection) and a mask of pixels whose
+    ray passes the sphere by more than ``margin`` (so silhouettes are not tested)."""
+    eye = np.asarray(camera.eye)
+    d = camera.pixel_rays() @ camera.view_matrix[:3, :3]
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    t = eye[1] / -d[..., 1]
+    p = eye + t[..., None] * d
+    s = np.hypot(p[..., 0], p[..., 2])
+    o = eye - np.array([0, sphere_radius, 0])
+    b = d @ o
+    miss_distance = np.sqrt(np.maximum(o @ o - b * b, 0.0))
+    return s, miss_distance > sphere_radius + margin
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+def test_floor_beside_a_sphere(sphere_scene, weighting):
+    """BRIEF section 11: a floor point at distance s from the contact point of a sphere of radius r,
+    no falloff, R beyond the scene: with d = sqrt(s^2 + r^2), uniform A = s/d, cosine A = 1 - (r/d)^3
+    (the solid angle and the projected solid angle of the sphere's tangent cone)."""
+    cam = sphere_scene.camera()
+    r = trace_reference(sphere_scene, cam, AODefinition(1e4, "none", weighting))
+    s, floor = _floor_pixels(cam)
+    d = np.sqrt(s**2 + 1.0)
+    expected = s / d if weighting == "uniform" else 1.0 - (1.0 / d) ** 3
+    tested = floor & r.mask
+    assert tested.sum() > 3000
+    _z_checks(r.accessibility[tested], r.stderr[tested], expected[tested], f"sphere on plane {weighting}")
+    assert r.mean_stderr <= 0.002
+
+
+# ---------------------------------------------------------------- Mitsuba's own path tracer
+
+
+def _white_sky_scene(scene, camera):
+    from aobench.mitsuba import mitsuba_scene
+
+    white = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 1.0}}}
+    env = {"env": {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}}}
+    return mitsuba_scene(scene, camera, bsdf=white, extra=env)
+
+
+def _path_traced_cosine_ao(ms, camera, spp=4096, batch=512):
+    """Mitsuba's `path` integrator (max_depth 2) in a constant environment of radiance 1 with white
+    two-sided diffuse surfaces, driven with the same pixel-centre rays: its radiance is the
+    cosine-weighted accessibility with no falloff and infinite R (BRIEF section 11). Per-pixel mean
+    and standard error of its independent samples."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from aobench.mitsuba.scene import pixel_centre_rays
+
+    integrator = mi.load_dict({"type": "path", "max_depth": 2})
+    rays = pixel_centre_rays(ms, camera)
+    n = camera.width * camera.height
+    total, total_sq = np.zeros(n), np.zeros(n)
+    for b in range(spp // batch):
+        idx = dr.arange(mi.UInt32, n * batch) // batch
+        ray = mi.RayDifferential3f(dr.gather(mi.Ray3f, rays, idx))
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(1000 + b, n * batch)
+        spec, _, _ = integrator.sample(ms, sampler, ray)
+        v = np.asarray(spec[0], dtype=np.float64).reshape(n, batch)
+        total += v.sum(axis=1)
+        total_sq += (v * v).sum(axis=1)
+    mean = total / spp
+    var = np.maximum(total_sq / spp - mean**2, 0.0) * spp / (spp - 1)
+    return mean.reshape(camera.height, camera.width), np.sqrt(var / spp).reshape(camera.height, camera.width)
+
+
+@pytest.mark.parametrize("name", ["cornell", "sphere_on_plane"])
+def test_agrees_with_mitsubas_path_integrator(scene_dir, name):
+    scene = load_scene(scene_dir / f"{name}.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(96, 72))
+    # One Mitsuba scene for both, so both trace the same BVH: the Cornell box's meshes leave
+    # cracks along some edges, and two BVH builds may send a pixel-centre ray on either side.
+    ms = _white_sky_scene(scene, cam)
+    ours = trace_reference(scene, cam, AODefinition(1e4, "none", "cosine"), target_stderr=0.002, mi_scene=ms)
+    theirs, theirs_se = _path_traced_cosine_ao(ms, cam)
+    # Pixels on a crease or silhouette are left out: there the pixel centre's hit lies within float
+    # rounding of a second surface (the Cornell box's floor meets a wall at x = 1 - 1.2e-7), and the
+    # AO of such a point depends on sub-ulp details of each renderer's ray offsets.
+    hits = primary_hits(scene, cam, ms)
+    m = ours.mask & ~edge_pixels(hits["view_normal"], masks=(hits["mask"],), crease_deg=30.0)
+    left_out = int((ours.mask & ~m).sum())
+    print(f"{name}: {left_out} crease or silhouette pixels of {int(ours.mask.sum())} left out")
+    assert left_out < 0.25 * ours.mask.sum()  # creases are two pixels wide at 96 x 72 (one on each side)
+    combined = np.sqrt(ours.stderr[m] ** 2 + theirs_se[m] ** 2)
+    _z_checks(ours.accessibility[m] - theirs[m], combined, 0.0, f"{name} against Mitsuba's path integrator")
+
+
+# ---------------------------------------------------------------- sampling
+
+
+def _directions(weighting, pixels, samples_per_pixel, seed=0):
+    import drjit as dr
+    import mitsuba as mi
+
+    from aobench.reference.sampling import hemisphere, unit_square
+    from aobench.runtime import select_mitsuba_variant
+
+    select_mitsuba_variant()
+    j = dr.arange(mi.UInt32, pixels * samples_per_pixel)
+    d = hemisphere(unit_square(j % samples_per_pixel, j // samples_per_pixel, mi.UInt32(seed)), weighting)
+    return np.stack([np.asarray(d.x), np.asarray(d.y), np.asarray(d.z)], axis=1)
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+def test_hemisphere_directions_follow_their_density(weighting):
+    """Chi-square test over 10 x 10 equal-probability cells of (F(cos theta), phi): uniform in solid
+    angle has P(cos theta < c) = c, cosine-weighted has P(cos theta < c) = c^2. One sample per pixel
+    over 200000 pixels: the per-pixel rotations make these independent uniform points."""
+    d = _directions(weighting, 200_000, 1)
+    assert np.all(d[:, 2] >= 0) and np.allclose(np.linalg.norm(d, axis=1), 1, atol=1e-6)
+    cdf = d[:, 2] if weighting == "uniform" else d[:, 2] ** 2
+    phi = (np.arctan2(d[:, 1], d[:, 0]) + 2 * np.pi) % (2 * np.pi) / (2 * np.pi)
+    counts, _, _ = np.histogram2d(cdf, phi, bins=10, range=[[0, 1], [0, 1]])
+    chi2, p = stats.chisquare(counts.ravel())
+    print(f"{weighting}: chi2 {chi2:.1f} on 99 dof, p = {p:.3f}")
+    assert p > 1e-3
+    # first moment: E[cos theta] = 1/2 (uniform), 2/3 (cosine); MC error about 0.3 / sqrt(2e5) = 7e-4
+    assert abs(d[:, 2].mean() - (0.5 if weighting == "uniform" else 2 / 3)) < 5e-3
+
+
+def test_samples_within_a_pixel_are_low_discrepancy():
+    """The R2 points of one pixel integrate E[cos theta] = 1/2 far better than independent samples:
+    with 1024 points every one of 64 pixels errs by less than 1.5e-3, where independent sampling's
+    standard error is 0.29 / 32 = 9e-3 (so about a third of its pixels would err by more)."""
+    d = _directions("uniform", 64, 1024).reshape(64, 1024, 3)
+    errors = np.abs(d[..., 2].mean(axis=1) - 0.5)
+    print(f"R2 error in E[cos theta], 1024 points: max {errors.max():.1e}, rms {np.sqrt(np.mean(errors**2)):.1e}")
+    assert errors.max() < 1.5e-3, errors
+
+
+# ---------------------------------------------------------------- implementation properties
+
+
+def test_batching_does_not_change_the_result(scene_dir):
+    """Tiles of the AO passes (ray_budget) are a memory bound only: the same bits with tiny batches."""
+    scene = load_scene(scene_dir / "groove.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(40, 30))
+    definition = AODefinition(1.0, "linear", "cosine")
+    a = trace_reference(scene, cam, definition, max_spp=64)
+    b = trace_reference(scene, cam, definition, max_spp=64, ray_budget=100)
+    for field in ("accessibility", "stderr", "spp", "mask"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+
+
+def test_only_hit_pixels_are_traced_and_the_mask_matches_the_gbuffer(ctx, scene_dir):
+    from aobench.gbuffer import render_gbuffer
+
+    scene = load_scene(scene_dir / "sphere_on_plane.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(64, 48))
+    r = trace_reference(scene, cam, AODefinition(), max_spp=32, spp_per_pass=8, min_passes=4)
+    g = render_gbuffer(ctx, scene, cam, ("view_depth",))
+    np.testing.assert_array_equal(r.mask, g.mask)
+    assert r.rays == r.mask.sum() * r.passes * r.spp_per_pass
+    assert np.all(np.isnan(r.accessibility[~r.mask])) and np.all(r.spp[~r.mask] == 0)
+    assert np.all(np.isfinite(r.accessibility[r.mask]))
+
+
+def test_mitsuba_plugin_computes_the_same_definition(dome_scene):
+    """`aobench_ao` in mi.render: the dome's closed form (linear falloff, R = 2: A = 0.5)."""
+    import mitsuba as mi
+
+    from aobench.mitsuba import mitsuba_scene
+    from aobench.reference.plugin import register_mitsuba_plugin
+    from aobench.runtime import select_mitsuba_variant
+
+    register_mitsuba_plugin(select_mitsuba_variant())
+    ms = mitsuba_scene(dome_scene, dome_scene.camera())
+    integrator = mi.load_dict({"type": "aobench_ao", "radius": 2.0, "falloff": "linear", "weighting": "cosine"})
+    image = np.asarray(mi.render(ms, integrator=integrator, spp=16))[..., 0]
+    assert np.max(np.abs(image - 0.5)) < 2e-4
+
+
+def test_a_camera_that_sees_nothing_gives_an_empty_mask_and_a_warning():
+    scene = scene_from_dict(
+        {
+            "objects": [{"shape": "box"}],
+            "cameras": [{"name": "away", "eye": [0, 0, 5], "target": [0, 0, 10], "resolution": [16, 12]}],
+        }
+    )
+    with pytest.warns(NoGeometryWarning, match="sees no geometry"):
+        r = trace_reference(scene, scene.camera(), AODefinition())
+    assert not r.mask.any() and np.all(np.isnan(r.accessibility)) and r.rays == 0
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def test_reference_cli_writes_the_arrays_and_metadata(tmp_path, scene_dir, capsys):
+    out = tmp_path / "ref.npz"
+    args = [
+        "reference",
+        str(scene_dir / "groove.yaml"),
+        "--radius",
+        "0.8",
+        "--falloff",
+        "quadratic",
+        "--weighting",
+        "cosine",
+        "--target-stderr",
+        "0.004",
+        "--max-spp",
+        "256",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    assert "mean standard error" in capsys.readouterr().out
+    ref = load_reference(out)
+    meta = ref["metadata"]
+    scene = load_scene(scene_dir / "groove.yaml")
+    h, w = scene.camera().height, scene.camera().width
+    assert ref["accessibility"].shape == (h, w) and ref["accessibility"].dtype == np.float32
+    assert ref["stderr"].shape == ref["spp"].shape == ref["mask"].shape == (h, w)
+    assert meta["definition"] == {"radius": 0.8, "falloff": "quadratic", "weighting": "cosine"}
+    assert meta["scene_hash"] == scene.content_hash and meta["time_s"] > 0
+    assert meta["mean_stderr"] <= 0.004 or meta["spp"] == 256
+    assert json.loads(json.dumps(meta)) == meta
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--radius", "0"], "radius must be a finite number > 0"),
+        (["--radius", "-2"], "radius must be a finite number > 0"),
+        (["--radius", "nan"], "radius must be a finite number > 0"),
+        (["--falloff", "cubic"], "falloff must be one of"),
+        (["--weighting", "phong"], "weighting must be one of"),
+        (["--target-stderr", "0"], "--target-stderr must be > 0"),
+        (["--target-stderr", "-1"], "--target-stderr must be > 0"),
+        (["--camera", "nope"], "no camera named 'nope'"),
+    ],
+)
+def test_reference_cli_bad_input(tmp_path, scene_dir, capsys, extra, needle):
+    out = tmp_path / "ref.npz"
+    assert main(["reference", str(scene_dir / "groove.yaml"), "--out", str(out), *extra]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("aobench: error:") and needle in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_the_pathtraced_method_converges_to_the_reference(ctx, scene_dir):
+    """`pathtraced` at increasing spp: its RMSE against a high-sample reference falls like 1/sqrt(spp)
+    or faster (randomised QMC), and it passes the plugin contract."""
+    from aobench.methods import discover, render
+    from aobench.methods.api import make_frame
+    from aobench.testing import assert_method_contract
+
+    cls = discover(entry_points=False).get("pathtraced")
+    assert_method_contract(cls, ctx)
+    scene = load_scene(scene_dir / "groove.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(64, 48))
+    definition = AODefinition(1.0, "linear", "uniform")
+    ref = trace_reference(scene, cam, definition, target_stderr=0.0005)
+    frame = make_frame(scene, cam, definition, cls.channels, ctx)
+    method = cls()
+    m = ref.mask & frame.gbuffer.mask
+    rmse = [
+        float(np.sqrt(np.nanmean((render(method, frame, {"spp": spp, "seed": 3})[m] - ref.accessibility[m]) ** 2)))
+        for spp in (4, 16, 64)
+    ]
+    print("pathtraced rmse at 4, 16, 64 spp:", rmse)
+    assert rmse[1] < rmse[0] / 1.8 and rmse[2] < rmse[1] / 1.8
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        frame.release()
