@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.aobench-installed
 
-.PHONY: setup system run test lint clean
+.PHONY: setup system run test lint bench clean
 
 setup: system $(STAMP)
 
@@ -30,3 +30,6 @@ test: lint
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+
+bench: setup
+	$(BIN)/python benchmarks/bench_reference.py

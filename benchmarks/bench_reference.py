@@ -1,0 +1,153 @@
+"""Benchmark of the ground-truth integrator (prints figures; not a test).
+
+1. AO rays per second at 512 x 512 for each falloff, side by side with a bare drjit loop that
+   traces the same number of rays (same origins, cheap hashed directions, ray_test or
+   ray_intersect_preliminary, a sum) in the same process: the ratio is the integrator's overhead.
+2. Time to reach a mean standard error of 0.002 on sphere_on_plane at 512 x 384.
+3. Peak resident memory of a whole reference run at 1024 x 768 and 2048 x 2048 (each in a fresh
+   process).
+
+Run with `make bench` or `python benchmarks/bench_reference.py [--quick]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENE = ROOT / "scenes" / "sphere_on_plane.yaml"
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()  # warm-up: JIT compilation
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bare_loop(mi_scene, hits, radius: float, spp: int, any_hit: bool, ray_budget: int):
+    """The floor: trace count * spp rays from the hit points and sum the hits, nothing else."""
+    import drjit as dr
+    import mitsuba as mi
+
+    total = 0.0
+    batch = max(1, ray_budget // spp)
+    for start in range(0, hits.count, batch):
+        count = min(batch, hits.count - start)
+        j = dr.arange(mi.UInt32, count * spp)
+        hit = j // spp + dr.opaque(mi.UInt32, start)
+        n = dr.gather(mi.Normal3f, hits.n_geo, hit)
+        u0 = mi.sample_tea_float32(j, dr.opaque(mi.UInt32, 7))
+        u1 = mi.sample_tea_float32(j, dr.opaque(mi.UInt32, 8))
+        d = mi.warp.square_to_uniform_sphere(mi.Point2f(u0, u1))
+        d = dr.mulsign(d, dr.dot(d, n))
+        ray = mi.Ray3f(dr.gather(mi.Point3f, hits.p, hit) + n * 1e-3, d, mi.Float(radius))
+        if any_hit:
+            total += dr.sum(mi.Float(mi_scene.ray_test(ray)))[0]
+        else:
+            total += dr.sum(mi.Float(mi_scene.ray_intersect_preliminary(ray).is_valid()))[0]
+    return total
+
+
+def rays_per_second(repeats: int) -> list[dict]:
+    from aobench.definition import AODefinition
+    from aobench.mitsuba import mitsuba_scene
+    from aobench.reference.integrator import DEFAULT_RAY_BUDGET, ao_pass, trace_primary
+    from aobench.scene import load_scene
+
+    scene = load_scene(SCENE)
+    cam = dataclasses.replace(scene.camera(), resolution=(512, 512))
+    ms = mitsuba_scene(scene, cam)
+    hits = trace_primary(ms, cam)
+    spp = 8
+    rays = hits.count * spp
+    rows = []
+    for falloff in ("none", "linear", "quadratic"):
+        definition = AODefinition(1.0, falloff, "cosine")
+        ours = _median_time(lambda d=definition: ao_pass(ms, hits, d, spp, 0, 0), repeats)
+        bare = _median_time(
+            lambda f=falloff: bare_loop(ms, hits, 1.0, spp, f == "none", DEFAULT_RAY_BUDGET), repeats
+        )
+        rows.append({"falloff": falloff, "rays": rays, "ours_mrays_s": rays / ours / 1e6,
+                     "bare_mrays_s": rays / bare / 1e6, "ratio": bare / ours})
+    return rows
+
+
+def time_to_target() -> dict:
+    from aobench.definition import AODefinition
+    from aobench.reference import trace_reference
+    from aobench.scene import load_scene
+
+    scene = load_scene(SCENE)
+    cam = scene.camera("main")
+    definition = AODefinition(1.0, "linear", "uniform")
+    trace_reference(scene, cam, definition, max_spp=16)  # warm-up: scene load and JIT
+    r = trace_reference(scene, cam, definition, target_stderr=0.002)
+    return {"resolution": f"{cam.width}x{cam.height}", "definition": definition.as_dict(), "time_s": r.time_s,
+            "passes": r.passes, "spp": r.passes * r.spp_per_pass, "mean_stderr": r.mean_stderr,
+            "mrays_s": r.rays / r.time_s / 1e6}
+
+
+_MEMORY_CHILD = """
+import dataclasses, json, resource, sys
+from aobench.definition import AODefinition
+from aobench.reference import trace_reference
+from aobench.scene import load_scene
+w, h = int(sys.argv[1]), int(sys.argv[2])
+scene = load_scene(sys.argv[3])
+cam = dataclasses.replace(scene.camera(), resolution=(w, h))
+r = trace_reference(scene, cam, AODefinition(1.0, "linear", "uniform"), max_spp=128)
+print(json.dumps({"resolution": f"{w}x{h}", "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "time_s": r.time_s, "spp": r.passes * r.spp_per_pass}))
+"""
+
+
+def peak_memory(resolutions) -> list[dict]:
+    out = []
+    for w, h in resolutions:
+        r = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(w), str(h), str(SCENE)],
+                           capture_output=True, text=True, check=True)
+        out.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, no 2048 x 2048 run")
+    parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    args = parser.parse_args()
+    from aobench.runtime import select_mitsuba_variant
+
+    variant = select_mitsuba_variant()
+    figures = {"variant": variant}
+    print(f"Mitsuba variant {variant}")
+    figures["rays_per_second"] = rows = rays_per_second(3 if args.quick else 5)
+    print("\nAO rays per second at 512x512, 8 spp per pass, cosine weighting (median of repeats)")
+    print(f"{'falloff':<10}{'rays':>12}{'aobench Mrays/s':>18}{'bare loop Mrays/s':>20}{'ratio':>8}")
+    for r in rows:
+        print(f"{r['falloff']:<10}{r['rays']:>12}{r['ours_mrays_s']:>18.1f}{r['bare_mrays_s']:>20.1f}{r['ratio']:>8.2f}")
+    figures["time_to_target"] = t = time_to_target()
+    print(f"\nsphere_on_plane {t['resolution']}, R=1 linear uniform: mean standard error {t['mean_stderr']:.5f} "
+          f"after {t['passes']} passes ({t['spp']} spp) in {t['time_s']:.2f} s ({t['mrays_s']:.1f} Mrays/s)")
+    resolutions = [(1024, 768)] if args.quick else [(1024, 768), (2048, 2048)]
+    figures["peak_memory"] = mem = peak_memory(resolutions)
+    print("\npeak resident memory of a whole reference run (128 spp, fresh process)")
+    for m in mem:
+        print(f"{m['resolution']:>10}: {m['peak_rss_mib']:.0f} MiB, {m['time_s']:.2f} s")
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
