@@ -28,12 +28,20 @@ from aobench.scene import Camera, Scene
 BACKENDS = ("gl", "mitsuba")
 
 
+def gl_texture_data(channel: np.ndarray) -> np.ndarray:
+    """A G-buffer channel as a shader sees it: float32, bottom-first, non-finite values (the NaN
+    background included) replaced by 0. NumPy oracles of shaders start from this too."""
+    a = np.asarray(channel, dtype=np.float32)[::-1]
+    return np.where(np.isfinite(a), a, np.float32(0.0))
+
+
 @dataclass(eq=False)
 class Frame:
     """Everything a method may read for one scene, camera and AO definition.
 
     GL methods get the G-buffer as textures through :meth:`texture` (uploaded once per
-    frame and channel, bottom-first as GL expects, background texels 0); Mitsuba methods
+    frame and channel, bottom-first as GL expects; background and non-finite texels hold 0,
+    see :func:`gl_texture_data`); Mitsuba methods
     read ``scene`` and ``camera`` and trace the geometry themselves.
     """
 
@@ -51,7 +59,7 @@ class Frame:
                 raise ValueError(f"the G-buffer was rendered without {channel!r} (it has {self.gbuffer.channels})")
             if self.ctx is None:
                 raise ValueError("this frame has no GL context")
-            a = np.nan_to_num(np.asarray(data, dtype=np.float32), nan=0.0)[::-1]
+            a = gl_texture_data(data)
             if a.ndim == 3:  # RGB32F normals: pad to RGBA for a well-aligned upload
                 a = np.concatenate([a, np.zeros((*a.shape[:2], 1), np.float32)], axis=2)
             comps = 1 if a.ndim == 2 else a.shape[2]

@@ -1,0 +1,45 @@
+"""hbao: horizon-based ambient occlusion (Bavoil, Sainz and Dimitrov 2008), one GLSL full-screen pass.
+
+For each pixel, DIRECTIONS image-space directions evenly spaced over 2 pi and rotated by the
+jitter; along each, STEPS steps up to the AO radius projected to pixels (R * focal_px / z,
+clamped to max_radius_px), the first step jittered. Angles are elevations above the image
+plane (the paper's V = -e_z). The horizon is the highest sample within R above the tangent
+t = n x (sin theta, -cos theta, 0) plus tangent_bias; each direction contributes
+W * (sin h - sin t), and A = 1 - sum / DIRECTIONS. HBAO estimates the uniform (solid-angle)
+weighting of the AO definition.
+
+Samples that leave the screen end the march along their direction (the border is treated as
+open); background samples are skipped. ``oracle.py`` is the same arithmetic in NumPy float32.
+"""
+
+from __future__ import annotations
+
+import math
+
+from aobench.methods import GLScreenMethod, Param, register_method
+
+
+class HBAOMethod(GLScreenMethod):
+    name = "hbao"
+    description = "horizon-based AO (Bavoil, Sainz and Dimitrov 2008), GLSL"
+    channels = ("view_depth", "view_normal")
+    shader = "hbao.frag.glsl"
+    params = (
+        Param("directions", int, 8, "image-space directions per pixel", range=(1, 64)),
+        Param("steps", int, 8, "steps along each direction", range=(1, 64)),
+        Param("radius", float, None, "radius of influence R (scene units)", range=(0.0, 1e9), exclusive_min=True,
+              from_definition="radius"),
+        Param("max_radius_px", float, 128.0, "clamp of the radius projected to pixels", range=(1.0, 16384.0)),
+        Param("tangent_bias", float, 0.0, "angle added to the tangent (radians) against self-occlusion",
+              range=(0.0, math.pi / 2)),
+        Param("attenuation", str, "per_sample", "W per horizon rise (the paper) or of the final horizon (seed)",
+              choices=("per_sample", "horizon")),
+        Param("falloff", str, None, "W(r): none, linear or quadratic", choices=("none", "linear", "quadratic"),
+              from_definition="falloff"),
+        Param("jitter", str, "hash", "per-pixel rotation and first-step jitter", choices=("none", "hash", "interleaved4x4")),
+        Param("seed", int, 0, "seed of the jitter pattern", range=(0, 2**31 - 1)),
+        Param("snap_texels", bool, True, "snap sample positions to texel centres before reconstructing them"),
+    )
+
+
+register_method(HBAOMethod)

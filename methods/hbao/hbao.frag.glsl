@@ -1,0 +1,121 @@
+#version 430
+// Horizon-based ambient occlusion: Bavoil, Sainz and Dimitrov, "Image-Space Horizon-Based
+// Ambient Occlusion", NVIDIA 2008 (BRIEF section 3). DIRECTIONS, STEPS, RADIUS, MAX_RADIUS_PX,
+// TANGENT_BIAS, ATTENUATION, FALLOFF, JITTER, SEED and SNAP_TEXELS are #defines injected from
+// the Python declaration (methods/hbao/__init__.py); oracle.py repeats this arithmetic in NumPy.
+#include "screen_pass.glsl"
+#include "pcg3d.glsl"
+
+const float HBAO_TWO_PI = 6.28318530717958647692;
+// A sample raises the horizon only by more than this (radians). Samples on one plane have the
+// same elevation up to the rounding of reconstructed positions (up to about 1e-5 for samples a
+// pixel apart), and without a margin rounding would pick which of them is the horizon point,
+// whose distance sets W in the `horizon` attenuation. Rises add up until they pass the margin,
+// so at most 1e-4 of a direction's sin h is lost.
+const float HBAO_RISE_EPSILON = 1e-4;
+
+// Non-finite or non-positive depth is background (NaN, inf and 0 all land here).
+bool hbao_is_background(float z) { return !(z > 0.0) || isinf(z); }
+
+// W(r) of the AO definition (BRIEF section 2); the caller guarantees r < RADIUS.
+float hbao_falloff(float r) {
+#if FALLOFF == FALLOFF_NONE
+    return 1.0;
+#elif FALLOFF == FALLOFF_LINEAR
+    return 1.0 - r / float(RADIUS);
+#else
+    float x = r / float(RADIUS);
+    return 1.0 - x * x;
+#endif
+}
+
+// Elevation of a view-space vector above the image plane, towards the viewer. The paper takes
+// V = -e_z of its left-handed view space, atan(-D.z / |D.xy|); in GL's right-handed view space
+// the viewer is at +z. atan(y, x) stays finite when |D.xy| is 0.
+float hbao_elevation(vec3 d) { return atan(d.z, length(d.xy)); }
+
+// Per-pixel rotation of the directions (fraction of a turn) and jitter of the first step in (0, 1].
+vec2 hbao_jitter(ivec2 px) {
+#if JITTER == JITTER_NONE
+    return vec2(0.0, 1.0);
+#elif JITTER == JITTER_HASH
+    // spatial-only pcg3d hash of (x, y, seed): the seed report's choice
+    vec3 h = aob_pcg3d_unit(uvec3(px, uint(SEED)));
+    return vec2(h.x, 1.0 - h.y);
+#else
+    // interleaved 4x4: 16 rotations over a tile, step jitters in Bayer order so the two are
+    // uncorrelated; the seed shifts both patterns
+    int x = px.x & 3, y = px.y & 3;
+    int cell = x + 4 * y;
+    int bayer = (((x ^ y) & 1) << 3) | ((y & 1) << 2) | ((((x ^ y) >> 1) & 1) << 1) | ((y >> 1) & 1);
+    vec3 shift = aob_pcg3d_unit(uvec3(0u, 0u, uint(SEED)));
+    return vec2(fract((float(cell) + 0.5) / 16.0 + shift.x), 1.0 - fract((float(bayer) + 0.5) / 16.0 + shift.y));
+#endif
+}
+
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    float z = texelFetch(u_view_depth, px, 0).r;
+    if (hbao_is_background(z)) {
+        out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
+        return;
+    }
+    vec3 p = aob_view_position(vec2(px) + 0.5, z);
+    vec3 n = texelFetch(u_view_normal, px, 0).xyz;
+    float n2 = dot(n, n);
+    // a zero-length or non-finite normal falls back to facing the viewer
+    n = (n2 > 1e-12 && !isinf(n2)) ? n * inversesqrt(n2) : vec3(0.0, 0.0, 1.0);
+
+    // The radius of influence projected to pixels at this depth (R_px = R * focal_px / z), clamped.
+    float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
+    float step_px = radius_px / float(STEPS);
+    vec2 jitter = hbao_jitter(px);
+
+    float occlusion = 0.0;
+    for (int k = 0; k < DIRECTIONS; ++k) {
+        float theta = HBAO_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
+        vec2 dir = vec2(cos(theta), sin(theta));
+        // tangent in the slice: t = n x (sin theta, -cos theta, 0), plus the angle bias
+        vec3 tangent = cross(n, vec3(dir.y, -dir.x, 0.0));
+        float tangent_angle = hbao_elevation(tangent) + float(TANGENT_BIAS);
+        float sin_tangent = sin(tangent_angle);
+        float horizon_angle = tangent_angle;
+        float sin_horizon = sin_tangent;
+        float direction_occlusion = 0.0;
+        float horizon_weight = 0.0;
+        for (int j = 0; j < STEPS; ++j) {
+            vec2 pos = gl_FragCoord.xy + dir * (step_px * (float(j) + jitter.y));
+#if SNAP_TEXELS
+            pos = floor(pos) + 0.5;  // the reconstructed position then matches the fetched texel
+#endif
+            ivec2 texel = ivec2(floor(pos));
+            // Samples that leave the screen end the march: nothing is known beyond the border.
+            if (any(lessThan(texel, ivec2(0))) || any(greaterThanEqual(texel, ivec2(u_resolution)))) break;
+            float zs = texelFetch(u_view_depth, texel, 0).r;
+            if (hbao_is_background(zs)) continue;
+            vec3 d = aob_view_position(pos, zs) - p;
+            float r = length(d);
+            if (!(r > 0.0 && r < float(RADIUS))) continue;  // only occluders within R count
+            float elevation = hbao_elevation(d);
+            if (elevation > horizon_angle + HBAO_RISE_EPSILON) {
+                float s = sin(elevation);
+#if ATTENUATION == ATTENUATION_PER_SAMPLE
+                // the paper's variant: W(r_i) (sin h_i - sin h_{i-1}) each time the horizon rises
+                direction_occlusion += hbao_falloff(r) * (s - sin_horizon);
+#else
+                horizon_weight = hbao_falloff(r);
+#endif
+                horizon_angle = elevation;
+                sin_horizon = s;
+            }
+        }
+#if ATTENUATION == ATTENUATION_HORIZON
+        // the seed report's variant: W of the final horizon point only
+        direction_occlusion = horizon_weight * (sin_horizon - sin_tangent);
+#endif
+        occlusion += direction_occlusion;
+    }
+    // Opposite directions have opposite tangent elevations, so with an even number of
+    // directions the sum never exceeds DIRECTIONS; with an odd number it can, slightly: clamp.
+    out_accessibility = clamp(1.0 - occlusion / float(DIRECTIONS), 0.0, 1.0);
+}
