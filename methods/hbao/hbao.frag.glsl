@@ -2,7 +2,7 @@
 // Horizon-based ambient occlusion: Bavoil, Sainz and Dimitrov, "Image-Space Horizon-Based
 // Ambient Occlusion", NVIDIA 2008 (BRIEF section 3). DIRECTIONS, STEPS, RADIUS, MAX_RADIUS_PX,
 // TANGENT_BIAS, ATTENUATION, FALLOFF, JITTER, SEED and SNAP_TEXELS are #defines injected from
-// the Python declaration (methods/hbao/__init__.py); oracle.py repeats this arithmetic in NumPy.
+// the Python declaration (methods/hbao/__init__.py), as is TANGENT; oracle.py repeats this arithmetic in NumPy.
 #include "screen_pass.glsl"
 #include "pcg3d.glsl"
 
@@ -34,14 +34,14 @@ float hbao_falloff(float r) {
 // the viewer is at +z. atan(y, x) stays finite when |D.xy| is 0.
 float hbao_elevation(vec3 d) { return atan(d.z, length(d.xy)); }
 
-// Per-pixel rotation of the directions (fraction of a turn) and jitter of the first step in (0, 1].
+// Per-pixel rotation of the directions (fraction of a turn) and step jitter in [0, 1) (0.5: none).
 vec2 hbao_jitter(ivec2 px) {
 #if JITTER == JITTER_NONE
-    return vec2(0.0, 1.0);
+    return vec2(0.0, 0.5);
 #elif JITTER == JITTER_HASH
     // spatial-only pcg3d hash of (x, y, seed): the seed report's choice
     vec3 h = aob_pcg3d_unit(uvec3(px, uint(SEED)));
-    return vec2(h.x, 1.0 - h.y);
+    return h.xy;
 #else
     // interleaved 4x4: 16 rotations over a tile, step jitters in Bayer order so the two are
     // uncorrelated; the seed shifts both patterns
@@ -49,7 +49,7 @@ vec2 hbao_jitter(ivec2 px) {
     int cell = x + 4 * y;
     int bayer = (((x ^ y) & 1) << 3) | ((y & 1) << 2) | ((((x ^ y) >> 1) & 1) << 1) | ((y >> 1) & 1);
     vec3 shift = aob_pcg3d_unit(uvec3(0u, 0u, uint(SEED)));
-    return vec2(fract((float(cell) + 0.5) / 16.0 + shift.x), 1.0 - fract((float(bayer) + 0.5) / 16.0 + shift.y));
+    return vec2(fract((float(cell) + 0.5) / 16.0 + shift.x), fract((float(bayer) + 0.5) / 16.0 + shift.y));
 #endif
 }
 
@@ -75,8 +75,27 @@ void main() {
     for (int k = 0; k < DIRECTIONS; ++k) {
         float theta = HBAO_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
         vec2 dir = vec2(cos(theta), sin(theta));
-        // tangent in the slice: t = n x (sin theta, -cos theta, 0), plus the angle bias
-        vec3 tangent = cross(n, vec3(dir.y, -dir.x, 0.0));
+#if SNAP_TEXELS
+        // Snap the step, not each sample (as NVIDIA's HBAO sample does): every sample is a texel
+        // centre on one line through the pixel, so each reconstructed position matches its texel
+        // and the samples of a plane lie exactly on its tangent line. The step jitter scales the
+        // step by [0.5, 1.5) before snapping, which keeps the samples on that line.
+        vec2 step_vec = floor(dir * (step_px * (0.5 + jitter.y)) + 0.5);
+        if (step_vec == vec2(0.0)) step_vec = floor(dir + 0.5);
+        vec2 march = normalize(step_vec);
+#else
+        vec2 march = dir;
+#endif
+        // Tangent in the slice: t = n x s, s the normal of the slice plane. The seed report's
+        // s = (sin theta, -cos theta, 0) is the slice of an orthographic camera; the samples of a
+        // perspective camera lie in the plane through the eye spanned by p and (march, 0), whose
+        // normal is p x (march, 0) / -p.z = (sin, -cos, (p.x sin - p.y cos) / z) of the march angle.
+#if TANGENT == TANGENT_PERSPECTIVE
+        vec3 slice_normal = vec3(march.y, -march.x, (p.x * march.y - p.y * march.x) / z);
+#else
+        vec3 slice_normal = vec3(march.y, -march.x, 0.0);
+#endif
+        vec3 tangent = cross(n, slice_normal);
         float tangent_angle = hbao_elevation(tangent) + float(TANGENT_BIAS);
         float sin_tangent = sin(tangent_angle);
         float horizon_angle = tangent_angle;
@@ -84,9 +103,12 @@ void main() {
         float direction_occlusion = 0.0;
         float horizon_weight = 0.0;
         for (int j = 0; j < STEPS; ++j) {
-            vec2 pos = gl_FragCoord.xy + dir * (step_px * (float(j) + jitter.y));
 #if SNAP_TEXELS
-            pos = floor(pos) + 0.5;  // the reconstructed position then matches the fetched texel
+            vec2 pos = gl_FragCoord.xy + step_vec * float(j + 1);
+#else
+            // samples on the exact line, depth from the texel they fall in: the mismatch that
+            // snapping removes (the paper's argument for it)
+            vec2 pos = gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y));
 #endif
             ivec2 texel = ivec2(floor(pos));
             // Samples that leave the screen end the march: nothing is known beyond the border.

@@ -46,16 +46,16 @@ def _elevation(dx, dy, dz) -> np.ndarray:
 
 def jitter(xs: np.ndarray, ys: np.ndarray, mode: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
     if mode == "none":
-        return np.zeros(xs.shape, f32), np.ones(xs.shape, f32)
+        return np.zeros(xs.shape, f32), np.full(xs.shape, f32(0.5))
     if mode == "hash":
         hx, hy, _ = pcg3d_unit(xs, ys, np.full(xs.shape, seed))
-        return hx, f32(1.0) - hy
+        return hx, hy
     x, y = xs & 3, ys & 3
     cell = x + 4 * y
     bayer = (((x ^ y) & 1) << 3) | ((y & 1) << 2) | ((((x ^ y) >> 1) & 1) << 1) | ((y >> 1) & 1)
     sx, sy, _ = pcg3d_unit(np.zeros(1), np.zeros(1), np.full(1, seed))
     rot = _fract((cell.astype(f32) + f32(0.5)) / f32(16.0) + sx[0])
-    step = f32(1.0) - _fract((bayer.astype(f32) + f32(0.5)) / f32(16.0) + sy[0])
+    step = _fract((bayer.astype(f32) + f32(0.5)) / f32(16.0) + sy[0])
     return rot.astype(f32), step.astype(f32)
 
 
@@ -110,8 +110,23 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
     for k in range(directions):
         theta = TWO_PI * (f32(k) + rot) / f32(directions)
         dx, dy = np.cos(theta), np.sin(theta)
-        # tangent = n x (sin theta, -cos theta, 0)
-        tx, ty, tz = nz * dx, nz * dy, -nx * dx - ny * dy
+        snap = params["snap_texels"]
+        if snap:
+            step_x = np.floor(dx * (step_px * (f32(0.5) + step_jitter)) + f32(0.5))
+            step_y = np.floor(dy * (step_px * (f32(0.5) + step_jitter)) + f32(0.5))
+            zero = (step_x == 0) & (step_y == 0)
+            step_x = np.where(zero, np.floor(dx + f32(0.5)), step_x)
+            step_y = np.where(zero, np.floor(dy + f32(0.5)), step_y)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv_len = f32(1.0) / np.sqrt(step_x * step_x + step_y * step_y)
+            mx, my = step_x * inv_len, step_y * inv_len
+        else:
+            mx, my = dx, dy
+        # tangent = n x slice normal, the slice normal (sin, -cos, sz) of the march angle
+        sx_, sy_ = my, -mx
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sz_ = (px * my - py * mx) / z if params["tangent"] == "perspective" else np.zeros_like(z)
+        tx, ty, tz = ny * sz_ - nz * sy_, nz * sx_ - nx * sz_, nx * sy_ - ny * sx_
         tangent_angle = _elevation(tx, ty, tz) + f32(params["tangent_bias"])
         sin_tangent = np.sin(tangent_angle)
         horizon_angle = tangent_angle.copy()
@@ -120,13 +135,14 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
         horizon_weight = np.zeros((h, w), f32)
         marching = hit.copy()
         for j in range(steps):
-            offset = step_px * (f32(j) + step_jitter)
-            pos_x, pos_y = frag_x + dx * offset, frag_y + dy * offset
-            frac_x, frac_y = pos_x - np.floor(pos_x), pos_y - np.floor(pos_y)
-            edge = np.minimum(np.minimum(frac_x, f32(1) - frac_x), np.minimum(frac_y, f32(1) - frac_y))
-            margin = np.where(marching, np.minimum(margin, edge), margin)
-            if params["snap_texels"]:
-                pos_x, pos_y = np.floor(pos_x) + f32(0.5), np.floor(pos_y) + f32(0.5)
+            if snap:
+                pos_x, pos_y = frag_x + step_x * f32(j + 1), frag_y + step_y * f32(j + 1)
+            else:
+                offset = step_px * (f32(j) + f32(0.5) + step_jitter)
+                pos_x, pos_y = frag_x + dx * offset, frag_y + dy * offset
+                frac_x, frac_y = pos_x - np.floor(pos_x), pos_y - np.floor(pos_y)
+                edge = np.minimum(np.minimum(frac_x, f32(1) - frac_x), np.minimum(frac_y, f32(1) - frac_y))
+                margin = np.where(marching, np.minimum(margin, edge), margin)
             tx_i, ty_i = np.floor(pos_x), np.floor(pos_y)
             inside = (tx_i >= 0) & (ty_i >= 0) & (tx_i < w) & (ty_i < h)
             marching &= inside  # leaving the screen ends the march (the shader's break)
@@ -141,8 +157,9 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
             rises = valid & (elevation > horizon_angle + RISE_EPSILON)
             s = np.sin(elevation)
             if params["attenuation"] == "per_sample":
-                direction_occlusion = np.where(rises, direction_occlusion + weight(r) * (s - sin_horizon),
-                                               direction_occlusion)
+                direction_occlusion = np.where(
+                    rises, direction_occlusion + weight(r) * (s - sin_horizon), direction_occlusion
+                )
             else:
                 horizon_weight = np.where(rises, weight(r), horizon_weight)
             horizon_angle = np.where(rises, elevation, horizon_angle)
