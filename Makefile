@@ -33,3 +33,4 @@ clean:
 
 bench: setup
 	$(BIN)/python benchmarks/bench_reference.py
+	$(BIN)/python benchmarks/bench_methods.py

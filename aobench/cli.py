@@ -242,6 +242,87 @@ def cmd_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_params(items: list[str]) -> dict:
+    import yaml
+
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UserError(f"--param expects key=value, got {item!r}")
+        try:
+            params[key.strip()] = yaml.safe_load(value)  # 8 -> int, 0.5 -> float, on -> True, hash -> str
+        except yaml.YAMLError:
+            params[key.strip()] = value
+    return params
+
+
+def _mitsuba_variant() -> str:
+    from aobench.runtime import select_mitsuba_variant
+
+    return select_mitsuba_variant()
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import time
+
+    from aobench.definition import AODefinition
+    from aobench.methods import discover
+    from aobench.methods.api import make_frame
+    from aobench.output import write_accessibility
+    from aobench.runtime import create_gl_context, gl_renderer
+    from aobench.scene import load_scene
+
+    out = Path(args.out)
+    if out.suffix not in (".npz", ".png"):
+        raise UserError(f"--out must name a .npz or .png file, got {out}")
+    try:
+        definition = AODefinition(radius=args.radius, falloff=args.falloff, weighting=args.weighting)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    cls = discover(args.plugin_path).get(args.method)
+    params = cls.resolve(_parse_params(args.param), definition)
+    scene = load_scene(args.scene)
+    camera = scene.camera(args.camera)
+    ctx = create_gl_context()
+    frame = make_frame(scene, camera, definition, tuple(cls.channels), ctx)
+    method = cls()
+    times_ms = []
+    p = method.prepare(frame, params)
+    try:
+        for _ in range(2):  # the first run includes shader compilation and is reported apart
+            t0 = time.perf_counter()
+            p.execute()
+            p.finish()
+            times_ms.append((time.perf_counter() - t0) * 1e3)
+        accessibility = p.read()
+    finally:
+        p.release()
+        frame.release()
+    meta = {
+        "method": cls.name,
+        "params": params,
+        "definition": definition.as_dict(),
+        "scene": scene.name,
+        "scene_hash": scene.content_hash,
+        "camera": camera.summary(),
+        "time_ms": times_ms[1],
+        "first_time_ms": times_ms[0],
+        "gbuffer_time_ms": frame.gbuffer.time_ms,
+        "clock": "wall_finish" if cls.backend == "gl" else "wall",
+        "renderer": gl_renderer(ctx) if cls.backend == "gl" else f"mitsuba {_mitsuba_variant()}",
+        "backend": cls.backend,
+    }
+    write_accessibility(out, accessibility, meta)
+    shown = ", ".join(f"{k}={v}" for k, v in params.items())
+    print(
+        f"{cls.name} ({shown}) on {scene.name}/{camera.name} {camera.width}x{camera.height}: "
+        f"{times_ms[1]:.2f} ms (first run {times_ms[0]:.1f} ms with compilation; clock {meta['clock']}, "
+        f"{meta['renderer']}) -> {out}"
+    )
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 
 
@@ -291,6 +372,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output .npz file")
     p.set_defaults(func=cmd_reference)
+
+    p = sub.add_parser("render", help="render one method once, print its time and write the accessibility")
+    p.add_argument("scene", type=Path)
+    p.add_argument("--method", required=True)
+    p.add_argument("--camera", default=None, help="camera name (default: the first)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
+    p.add_argument("--radius", type=float, default=1.0, help="AO radius R in scene units (default 1)")
+    p.add_argument("--falloff", default="linear", help=f"one of {', '.join(FALLOFFS)} (default linear)")
+    p.add_argument("--weighting", default="uniform", help=f"one of {', '.join(WEIGHTINGS)} (default uniform)")
+    p.add_argument("--plugin-path", action="append", default=[], type=Path)
+    p.add_argument(
+        "--out", required=True, help="output .npz (arrays and metadata) or .png (8-bit grey, alpha 0 on background)"
+    )
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("preview", help="write depth and normal previews (PNG) of scenes")
     p.add_argument("scenes", nargs="*", type=Path, help="scene files (default: every shipped scene)")

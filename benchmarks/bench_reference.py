@@ -75,11 +75,16 @@ def rays_per_second(repeats: int) -> list[dict]:
     for falloff in ("none", "linear", "quadratic"):
         definition = AODefinition(1.0, falloff, "cosine")
         ours = _median_time(lambda d=definition: ao_pass(ms, hits, d, spp, 0, 0), repeats)
-        bare = _median_time(
-            lambda f=falloff: bare_loop(ms, hits, 1.0, spp, f == "none", DEFAULT_RAY_BUDGET), repeats
+        bare = _median_time(lambda f=falloff: bare_loop(ms, hits, 1.0, spp, f == "none", DEFAULT_RAY_BUDGET), repeats)
+        rows.append(
+            {
+                "falloff": falloff,
+                "rays": rays,
+                "ours_mrays_s": rays / ours / 1e6,
+                "bare_mrays_s": rays / bare / 1e6,
+                "ratio": bare / ours,
+            }
         )
-        rows.append({"falloff": falloff, "rays": rays, "ours_mrays_s": rays / ours / 1e6,
-                     "bare_mrays_s": rays / bare / 1e6, "ratio": bare / ours})
     return rows
 
 
@@ -93,9 +98,15 @@ def time_to_target() -> dict:
     definition = AODefinition(1.0, "linear", "uniform")
     trace_reference(scene, cam, definition, max_spp=16)  # warm-up: scene load and JIT
     r = trace_reference(scene, cam, definition, target_stderr=0.002)
-    return {"resolution": f"{cam.width}x{cam.height}", "definition": definition.as_dict(), "time_s": r.time_s,
-            "passes": r.passes, "spp": r.passes * r.spp_per_pass, "mean_stderr": r.mean_stderr,
-            "mrays_s": r.rays / r.time_s / 1e6}
+    return {
+        "resolution": f"{cam.width}x{cam.height}",
+        "definition": definition.as_dict(),
+        "time_s": r.time_s,
+        "passes": r.passes,
+        "spp": r.passes * r.spp_per_pass,
+        "mean_stderr": r.mean_stderr,
+        "mrays_s": r.rays / r.time_s / 1e6,
+    }
 
 
 _MEMORY_CHILD = """
@@ -115,8 +126,12 @@ print(json.dumps({"resolution": f"{w}x{h}", "peak_rss_mib": resource.getrusage(r
 def peak_memory(resolutions) -> list[dict]:
     out = []
     for w, h in resolutions:
-        r = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(w), str(h), str(SCENE)],
-                           capture_output=True, text=True, check=True)
+        r = subprocess.run(
+            [sys.executable, "-c", _MEMORY_CHILD, str(w), str(h), str(SCENE)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         out.append(json.loads(r.stdout.strip().splitlines()[-1]))
     return out
 
@@ -135,10 +150,14 @@ def main() -> int:
     print("\nAO rays per second at 512x512, 8 spp per pass, cosine weighting (median of repeats)")
     print(f"{'falloff':<10}{'rays':>12}{'aobench Mrays/s':>18}{'bare loop Mrays/s':>20}{'ratio':>8}")
     for r in rows:
-        print(f"{r['falloff']:<10}{r['rays']:>12}{r['ours_mrays_s']:>18.1f}{r['bare_mrays_s']:>20.1f}{r['ratio']:>8.2f}")
+        print(
+            f"{r['falloff']:<10}{r['rays']:>12}{r['ours_mrays_s']:>18.1f}{r['bare_mrays_s']:>20.1f}{r['ratio']:>8.2f}"
+        )
     figures["time_to_target"] = t = time_to_target()
-    print(f"\nsphere_on_plane {t['resolution']}, R=1 linear uniform: mean standard error {t['mean_stderr']:.5f} "
-          f"after {t['passes']} passes ({t['spp']} spp) in {t['time_s']:.2f} s ({t['mrays_s']:.1f} Mrays/s)")
+    print(
+        f"\nsphere_on_plane {t['resolution']}, R=1 linear uniform: mean standard error {t['mean_stderr']:.5f} "
+        f"after {t['passes']} passes ({t['spp']} spp) in {t['time_s']:.2f} s ({t['mrays_s']:.1f} Mrays/s)"
+    )
     resolutions = [(1024, 768)] if args.quick else [(1024, 768), (2048, 2048)]
     figures["peak_memory"] = mem = peak_memory(resolutions)
     print("\npeak resident memory of a whole reference run (128 spp, fresh process)")

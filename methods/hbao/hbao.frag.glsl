@@ -7,11 +7,13 @@
 #include "pcg3d.glsl"
 
 const float HBAO_TWO_PI = 6.28318530717958647692;
-// A sample raises the horizon only by more than this (radians). Samples on one plane have the
-// same elevation up to the rounding of reconstructed positions (up to about 1e-5 for samples a
-// pixel apart), and without a margin rounding would pick which of them is the horizon point,
-// whose distance sets W in the `horizon` attenuation. Rises add up until they pass the margin,
-// so at most 1e-4 of a direction's sin h is lost.
+const float HBAO_COS_BIAS = cos(float(TANGENT_BIAS));
+const float HBAO_SIN_BIAS = sin(float(TANGENT_BIAS));
+// A sample raises the horizon only if its sin(elevation) exceeds the horizon's by more than this.
+// Samples on one plane have the same elevation up to the rounding of reconstructed positions (up
+// to about 1e-5 for samples a pixel apart), and without a margin rounding would pick which of them
+// is the horizon point, whose distance sets W in the `horizon` attenuation. Rises add up until
+// they pass the margin, so at most 1e-4 of a direction's sin h is lost.
 const float HBAO_RISE_EPSILON = 1e-4;
 
 // Non-finite or non-positive depth is background (NaN, inf and 0 all land here).
@@ -29,10 +31,11 @@ float hbao_falloff(float r) {
 #endif
 }
 
-// Elevation of a view-space vector above the image plane, towards the viewer. The paper takes
-// V = -e_z of its left-handed view space, atan(-D.z / |D.xy|); in GL's right-handed view space
-// the viewer is at +z. atan(y, x) stays finite when |D.xy| is 0.
-float hbao_elevation(vec3 d) { return atan(d.z, length(d.xy)); }
+// Angles are elevations above the image plane, towards the viewer: the paper takes V = -e_z of
+// its left-handed view space, elevation atan(-D.z / |D.xy|); in GL's right-handed view space the
+// viewer is at +z. Only their sines are needed (sin h - sin t), and sin(elevation) = D.z / |D|,
+// which is monotonic in the elevation, so horizons are compared and accumulated as sines: no atan
+// or sin per sample.
 
 // Per-pixel rotation of the directions (fraction of a turn) and step jitter in [0, 1) (0.5: none).
 vec2 hbao_jitter(ivec2 px) {
@@ -96,9 +99,10 @@ void main() {
         vec3 slice_normal = vec3(march.y, -march.x, 0.0);
 #endif
         vec3 tangent = cross(n, slice_normal);
-        float tangent_angle = hbao_elevation(tangent) + float(TANGENT_BIAS);
-        float sin_tangent = sin(tangent_angle);
-        float horizon_angle = tangent_angle;
+        // sin(t + bias) from sin t = T.z / |T| and cos t = |T.xy| / |T| (t in [-pi/2, pi/2])
+        float inv_tangent_length = inversesqrt(max(dot(tangent, tangent), 1e-30));
+        float sin_t = tangent.z * inv_tangent_length, cos_t = length(tangent.xy) * inv_tangent_length;
+        float sin_tangent = min(sin_t * HBAO_COS_BIAS + cos_t * HBAO_SIN_BIAS, 1.0);
         float sin_horizon = sin_tangent;
         float direction_occlusion = 0.0;
         float horizon_weight = 0.0;
@@ -118,16 +122,14 @@ void main() {
             vec3 d = aob_view_position(pos, zs) - p;
             float r = length(d);
             if (!(r > 0.0 && r < float(RADIUS))) continue;  // only occluders within R count
-            float elevation = hbao_elevation(d);
-            if (elevation > horizon_angle + HBAO_RISE_EPSILON) {
-                float s = sin(elevation);
+            float s = d.z / r;
+            if (s > sin_horizon + HBAO_RISE_EPSILON) {
 #if ATTENUATION == ATTENUATION_PER_SAMPLE
                 // the paper's variant: W(r_i) (sin h_i - sin h_{i-1}) each time the horizon rises
                 direction_occlusion += hbao_falloff(r) * (s - sin_horizon);
 #else
                 horizon_weight = hbao_falloff(r);
 #endif
-                horizon_angle = elevation;
                 sin_horizon = s;
             }
         }

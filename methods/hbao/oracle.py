@@ -40,10 +40,6 @@ def _fract(x: np.ndarray) -> np.ndarray:
     return x - np.floor(x)
 
 
-def _elevation(dx, dy, dz) -> np.ndarray:
-    return np.arctan2(dz, np.sqrt(dx * dx + dy * dy))
-
-
 def jitter(xs: np.ndarray, ys: np.ndarray, mode: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
     if mode == "none":
         return np.zeros(xs.shape, f32), np.full(xs.shape, f32(0.5))
@@ -105,6 +101,7 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
     step_px = radius_px / f32(steps)
     rot, step_jitter = jitter(xs, ys, params["jitter"], params["seed"])
     margin = np.full((h, w), np.inf, f32)
+    cos_bias, sin_bias = np.cos(f32(params["tangent_bias"])), np.sin(f32(params["tangent_bias"]))
 
     occlusion = np.zeros((h, w), f32)
     for k in range(directions):
@@ -127,9 +124,9 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
         with np.errstate(divide="ignore", invalid="ignore"):
             sz_ = (px * my - py * mx) / z if params["tangent"] == "perspective" else np.zeros_like(z)
         tx, ty, tz = ny * sz_ - nz * sy_, nz * sx_ - nx * sz_, nx * sy_ - ny * sx_
-        tangent_angle = _elevation(tx, ty, tz) + f32(params["tangent_bias"])
-        sin_tangent = np.sin(tangent_angle)
-        horizon_angle = tangent_angle.copy()
+        inv_t = f32(1.0) / np.sqrt(np.maximum(tx * tx + ty * ty + tz * tz, f32(1e-30)))
+        sin_t, cos_t = tz * inv_t, np.sqrt(tx * tx + ty * ty) * inv_t
+        sin_tangent = np.minimum(sin_t * cos_bias + cos_t * sin_bias, f32(1.0))
         sin_horizon = sin_tangent.copy()
         direction_occlusion = np.zeros((h, w), f32)
         horizon_weight = np.zeros((h, w), f32)
@@ -153,16 +150,15 @@ def hbao_oracle(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], tra
             ddx, ddy, ddz = sx - px, sy - py, sz - pz
             r = np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
             valid = marching & ~is_background(zs) & (r > 0) & (r < radius)
-            elevation = _elevation(ddx, ddy, ddz)
-            rises = valid & (elevation > horizon_angle + RISE_EPSILON)
-            s = np.sin(elevation)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = ddz / r
+            rises = valid & (s > sin_horizon + RISE_EPSILON)
             if params["attenuation"] == "per_sample":
                 direction_occlusion = np.where(
                     rises, direction_occlusion + weight(r) * (s - sin_horizon), direction_occlusion
                 )
             else:
                 horizon_weight = np.where(rises, weight(r), horizon_weight)
-            horizon_angle = np.where(rises, elevation, horizon_angle)
             sin_horizon = np.where(rises, s, sin_horizon)
         if params["attenuation"] == "horizon":
             direction_occlusion = horizon_weight * (sin_horizon - sin_tangent)

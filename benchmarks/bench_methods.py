@@ -1,0 +1,146 @@
+"""Benchmark of the screen-space methods at 1024 x 768 on this machine's GL (prints figures; not a test).
+
+Side by side in one process: HBAO 8 x 8, SSAO 16 samples, a fetch-only shader doing HBAO 8 x 8's
+number of depth fetches and nothing else (the memory-bound floor), and HBAO's NumPy oracle. GL
+passes are timed with the wall clock around ctx.finish() (GL timer queries do not measure draws
+on llvmpipe), first call discarded; the figure is the median of the repeats, with the IQR.
+
+Run with `make bench` or `python benchmarks/bench_methods.py [--repeats N]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+HERE = Path(__file__).resolve().parent
+
+
+def _stats(times_ms: list[float]) -> dict:
+    q = statistics.quantiles(times_ms, n=4) if len(times_ms) >= 2 else [times_ms[0]] * 3
+    return {
+        "median_ms": statistics.median(times_ms),
+        "iqr_ms": q[2] - q[0],
+        "min_ms": min(times_ms),
+        "runs": len(times_ms),
+    }
+
+
+def time_pass(method, frame, params, repeats: int) -> dict:
+    p = method.prepare(frame, method.resolve(params, frame.definition))
+    try:
+        p.execute()
+        p.finish()  # first call: compilation, discarded
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            p.execute()
+            p.finish()
+            times.append((time.perf_counter() - t0) * 1e3)
+    finally:
+        p.release()
+    return _stats(times)
+
+
+def fetch_only_method(offsets: np.ndarray):
+    from aobench.methods import GLScreenMethod
+
+    class FetchOnly(GLScreenMethod):
+        name = "fetch_only"
+        description = "HBAO 8x8's depth fetches and nothing else"
+        channels = ("view_depth", "view_normal")
+        shader = "fetch_only.frag.glsl"
+
+        @classmethod
+        def source_dir(cls):
+            return HERE
+
+        def defines(self, frame, params):
+            return {**super().defines(frame, params), "FETCHES": len(offsets)}
+
+        def prepare(self, frame, params):
+            p = super().prepare(frame, params)
+            p.program["u_offsets"].write(offsets.astype("i4").tobytes())
+            return p
+
+    return FetchOnly()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--oracle-repeats", type=int, default=3)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+
+    from aobench_methods.hbao.oracle import hbao_oracle
+
+    from aobench.definition import AODefinition
+    from aobench.methods import discover
+    from aobench.methods.api import make_frame
+    from aobench.runtime import create_gl_context, gl_renderer
+    from aobench.scene import load_scene
+
+    ctx = create_gl_context()
+    scene = load_scene(ROOT / "scenes" / "sphere_on_plane.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(1024, 768))
+    definition = AODefinition(1.0, "linear", "uniform")
+    frame = make_frame(scene, cam, definition, ("view_depth", "view_normal"), ctx)
+    reg = discover(entry_points=False)
+    hbao = reg.get("hbao")
+    rows = {}
+    hbao_params = {"directions": 8, "steps": 8}
+    rows["hbao 8x8"] = time_pass(hbao(), frame, hbao_params, args.repeats)
+    if "ssao" in reg.methods:
+        rows["ssao 16"] = time_pass(reg.get("ssao")(), frame, {"samples": 16}, args.repeats)
+    # HBAO 8x8's offsets at a typical projected radius (its snapped steps along 8 directions)
+    step = 4.0
+    offsets = np.array(
+        [
+            [np.floor(np.cos(a) * step + 0.5) * j, np.floor(np.sin(a) * step + 0.5) * j]
+            for a in np.arange(8) * np.pi / 4
+            for j in range(1, 9)
+        ]
+    )
+    rows["fetch-only floor (66 fetches)"] = time_pass(fetch_only_method(offsets), frame, {}, args.repeats)
+    full = hbao.resolve(hbao_params, definition)
+    hbao_oracle(frame.gbuffer, cam, full)  # warm-up
+    times = []
+    for _ in range(args.oracle_repeats):
+        t0 = time.perf_counter()
+        hbao_oracle(frame.gbuffer, cam, full)
+        times.append((time.perf_counter() - t0) * 1e3)
+    rows["hbao 8x8 NumPy oracle"] = _stats(times)
+    frame.release()
+
+    renderer = gl_renderer(ctx)
+    print(
+        f"{cam.width}x{cam.height} sphere_on_plane, {renderer}, clock: wall around ctx.finish(), first call discarded"
+    )
+    print(f"G-buffer (depth + normals): {frame.gbuffer.time_ms:.1f} ms (one render)")
+    print(f"{'pass':<32}{'median ms':>11}{'IQR ms':>9}{'min ms':>9}{'runs':>6}")
+    for name, r in rows.items():
+        print(f"{name:<32}{r['median_ms']:>11.1f}{r['iqr_ms']:>9.1f}{r['min_ms']:>9.1f}{r['runs']:>6}")
+    h = rows["hbao 8x8"]["median_ms"]
+    floor = rows["fetch-only floor (66 fetches)"]["median_ms"]
+    oracle = rows["hbao 8x8 NumPy oracle"]["median_ms"]
+    print(f"HBAO / fetch-only floor: {h / floor:.2f}x (target <= 2.0)")
+    print(f"NumPy oracle / HBAO: {oracle / h:.1f}x (target >= 8)")
+    print(f"HBAO 8x8 median: {h:.1f} ms (target <= 150 ms)")
+    if args.json:
+        args.json.write_text(
+            json.dumps({"renderer": renderer, "resolution": [cam.width, cam.height], "rows": rows}, indent=2)
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
