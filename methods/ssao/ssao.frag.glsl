@@ -1,0 +1,72 @@
+#version 430
+// ssao: naive screen-space AO (Mittring 2007; hemisphere form as in LearnOpenGL's "SSAO").
+// SAMPLES, BIAS, KERNEL, NOISE, RANGE_CHECK, SSAO_NOISE_TILE and SSAO_MIN_TANGENT_LENGTH2 are
+// #defines and the kernel, the noise tile and the radius uniforms, all from methods/ssao/__init__.py.
+// methods/ssao/oracle.py mirrors this file line by line; change both together.
+#include "screen_pass.glsl"
+
+uniform float u_ssao_radius;                                  // R, scene units
+uniform vec3 u_ssao_kernel[SAMPLES];                          // points in the unit (hemi)sphere
+uniform vec3 u_ssao_noise[SSAO_NOISE_TILE * SSAO_NOISE_TILE]; // unit vectors in the view xy plane
+
+// Geometry the rasterizer can have drawn: background, NaN and infinite texels hold 0 after the
+// upload; a negative depth or one beyond the far plane is no geometry either.
+bool ssao_valid_depth(float view_depth) { return view_depth > 0.0 && view_depth <= u_far; }
+
+// Unit normal, or the view direction when the G-buffer's is zero, not finite or overflows.
+vec3 ssao_normal(vec3 n) {
+    float len2 = dot(n, n);
+    return len2 > 1e-12 && len2 < 1e30 ? n * inversesqrt(len2) : vec3(0.0, 0.0, 1.0);
+}
+
+// Tangent of the TBN frame: the noise vector r minus its part along n (Gram-Schmidt); when r is
+// nearly along n, r turned by 90 degrees in the xy plane, whose tangent part is then long.
+vec3 ssao_tangent(vec3 n, vec3 r) {
+    vec3 t = r - n * dot(r, n);
+    if (dot(t, t) < SSAO_MIN_TANGENT_LENGTH2) {
+        vec3 r90 = vec3(-r.y, r.x, 0.0);
+        t = r90 - n * dot(r90, n);
+    }
+    return t * inversesqrt(dot(t, t));
+}
+
+void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
+    float z = texelFetch(u_view_depth, px, 0).r;
+    if (!ssao_valid_depth(z)) {
+        out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
+        return;
+    }
+    vec3 p = aob_view_position(vec2(px) + 0.5, z);
+    vec3 n = ssao_normal(texelFetch(u_view_normal, px, 0).xyz);
+    vec3 r = u_ssao_noise[(px.y % SSAO_NOISE_TILE) * SSAO_NOISE_TILE + px.x % SSAO_NOISE_TILE];
+    vec3 t = ssao_tangent(n, r);
+    vec3 b = cross(n, t);
+
+    float occlusion = 0.0;
+    for (int i = 0; i < SAMPLES; ++i) {
+        vec3 k = u_ssao_kernel[i];
+        vec3 s = p + (t * k.x + b * k.y + n * k.z) * u_ssao_radius;
+        float s_depth = -s.z;
+        if (!(s_depth > 0.0)) continue;  // behind the camera (or not finite)
+        vec2 ndc = s.xy / (s_depth * u_tan_half_fov);
+        vec2 frag = (ndc * 0.5 + 0.5) * u_resolution;
+        // Off-screen, or not finite (a NaN fails every comparison): open.
+        if (!(all(greaterThanEqual(frag, vec2(0.0))) && all(lessThan(frag, u_resolution)))) continue;
+        float z_occluder = texelFetch(u_view_depth, ivec2(frag), 0).r;  // frag >= 0: int() is floor
+        if (!ssao_valid_depth(z_occluder)) continue;
+        if (!(z_occluder < s_depth - BIAS)) continue;
+        float weight = 1.0;
+#if RANGE_CHECK
+        // smoothstep(0, 1, R / dz) without the division by zero: the ratio is >= 1 (weight 1)
+        // exactly when dz <= R.
+        float dz = abs(z - z_occluder);
+        float ratio = dz > u_ssao_radius ? u_ssao_radius / dz : 1.0;
+        weight = ratio * ratio * (3.0 - 2.0 * ratio);
+#endif
+        occlusion += weight;
+    }
+    // Each weight is in [0, 1], so the exact value is in [0, 1]; the clamp only absorbs rounding
+    // (a smoothstep a few ulps above 1, or the division done as a multiply by a rounded 1/SAMPLES).
+    out_accessibility = clamp(1.0 - occlusion / float(SAMPLES), 0.0, 1.0);
+}
