@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 run: setup
-	$(BIN)/aobench preview --out results/previews
+	$(BIN)/aobench run experiments/default.yaml
 
 lint: setup
 	$(BIN)/ruff check .

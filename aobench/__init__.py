@@ -5,3 +5,10 @@ stage you need: :mod:`aobench.scene`, :mod:`aobench.gbuffer`, :mod:`aobench.meth
 """
 
 __version__ = "0.1.0"
+
+
+def run(source, out=None, **options):
+    """Run an experiment (YAML path or dict); ``(table, run_dir)``. See :func:`aobench.experiment.run`."""
+    from aobench.experiment import run as _run
+
+    return _run(source, out, **options)

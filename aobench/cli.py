@@ -31,9 +31,12 @@ def shipped_scene_files(scene_dir: Path | None = None) -> list[Path]:
 
 
 def _console():
+    import shutil
+
     from rich.console import Console
 
-    return Console(highlight=False)
+    # a pipe or a file gets a wide table instead of rich's 80 columns
+    return Console(highlight=False, width=shutil.get_terminal_size((160, 24)).columns)
 
 
 # ---------------------------------------------------------------- verbs
@@ -323,12 +326,86 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from aobench.experiment import run
+
+    result = run(
+        args.experiment,
+        args.out,
+        force=args.force,
+        dry_run=args.dry_run,
+        progress=not args.no_progress,
+        executor=args.executor,
+    )
+    if args.dry_run:
+        return 0
+    print_summary(result.table)
+    print(f"results: {result.run_dir / 'results.parquet'}")
+    return 0
+
+
+def print_summary(table) -> None:
+    """Per scene and method: the best setting by RMSE, its errors and time, and failures."""
+    from rich.table import Table
+
+    con = _console()
+    if table.empty:
+        con.print("no results")
+        return
+    for (scene, camera), group in table.groupby(["scene", "camera"], sort=False):
+        t = Table(
+            "method",
+            "best setting",
+            "rmse",
+            "mae",
+            "bias",
+            "time ms",
+            "runs",
+            "failed",
+            title=f"{scene}/{camera}",
+            title_justify="left",
+        )
+        for method, m in group.groupby("method", sort=False):
+            ok = m[m["status"] == "ok"]
+            failed = str(int((m["status"] != "ok").sum()))
+            if ok.empty or "rmse" not in ok or ok["rmse"].isna().all():
+                t.add_row(method, "-", "-", "-", "-", "-", str(len(m)), failed)
+                continue
+            best = ok.loc[ok["rmse"].idxmin()]
+            settings = [json.loads(p) for p in m["params"]]
+            swept = [k for k in settings[0] if len({json.dumps(s.get(k)) for s in settings}) > 1]
+            setting = ", ".join(f"{k}={v}" for k, v in json.loads(best["params"]).items() if k in swept) or "default"
+            t.add_row(
+                method,
+                setting,
+                f"{best['rmse']:.4f}",
+                f"{best['mae']:.4f}",
+                f"{best['bias']:+.4f}",
+                f"{best['time_ms_median']:.2f}",
+                str(len(m)),
+                failed,
+            )
+        con.print(t)
+    failures = table[table["status"] != "ok"]
+    for _, f in failures.iterrows():
+        con.print(f"[red]{f['status']}[/red] {f['scene']}/{f['camera']} {f['method']} {f['params']}: {f['error']}")
+
+
 # ---------------------------------------------------------------- parser
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aobench", description="Ambient occlusion benchmark suite")
     sub = parser.add_subparsers(dest="verb", required=True)
+
+    p = sub.add_parser("run", help="run an experiment file: plan, render what is not cached, score, tabulate")
+    p.add_argument("experiment", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: the file's output key)")
+    p.add_argument("--force", action="store_true", help="recompute everything, ignoring the cache")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and what is cached; render nothing")
+    p.add_argument("--executor", default=None, help="override the file's executor (local)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scene", help="print a scene's objects, triangle counts, bounds and cameras")
     p.add_argument("file", type=Path)

@@ -1,0 +1,318 @@
+"""Plan an experiment: validate everything, expand the sweeps, and key every task by its inputs.
+
+The whole plan is made and checked before anything renders (STYLE.md: fail early, with the
+file and the key path). One G-buffer per scene and camera with the union of the channels the
+experiment's methods read; one reference per scene, camera and AO definition; one method run
+per scene, camera, method and parameter setting (seeds and jitter modes are parameters).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import os
+import platform
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from aobench.definition import AODefinition
+from aobench.errors import ConfigError, UserError
+from aobench.experiment.schema import ExperimentFile
+from aobench.experiment.store import ArtifactStore, content_key
+from aobench.gbuffer import CHANNELS
+from aobench.scene import Camera, Scene, load_scene, parse_yaml
+
+PACKAGE = Path(__file__).resolve().parent.parent
+
+
+@cache
+def code_hash(*folders: str) -> str:
+    """Hash of the Python and GLSL sources under the named folders of the aobench package."""
+    files = []
+    for folder in folders:
+        base = PACKAGE / folder
+        paths = [base] if base.is_file() else sorted(base.rglob("*"))
+        files += [p for p in paths if p.suffix in (".py", ".glsl") and "__pycache__" not in p.parts]
+    return content_key(*[(str(p.relative_to(PACKAGE)), p.read_bytes().hex()) for p in files])
+
+
+@cache
+def versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {}
+    for dist in ("aobench", "numpy", "moderngl", "mitsuba", "drjit", "trimesh", "scikit-image", "pandas"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "absent"
+    return out
+
+
+def machine() -> dict[str, Any]:
+    """What a timing depends on besides the code: CPU, core count, OS."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.system(), "python": platform.python_version()}
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """One scene seen by one camera (with the experiment's resolution override applied)."""
+
+    scene: Scene
+    camera: Camera
+    resolution_override: tuple[int, int] | None
+
+    @property
+    def label(self) -> str:
+        return f"{self.scene.name}/{self.camera.name}"
+
+
+@dataclass(frozen=True, eq=False)
+class GBufferJob:
+    view: View
+    channels: tuple[str, ...]
+    key: str
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceJob:
+    view: View
+    definition: AODefinition
+    target_stderr: float
+    max_spp: int
+    seed: int
+    key: str
+
+
+@dataclass(frozen=True, eq=False)
+class MethodJob:
+    view: View
+    method: str
+    backend: str
+    params: dict[str, Any]
+    key: str
+    gbuffer: GBufferJob
+    reference: ReferenceJob
+
+
+@dataclass(eq=False)
+class Plan:
+    name: str
+    path: Path | None
+    spec: ExperimentFile
+    definition: AODefinition
+    views: list[View]
+    gbuffers: list[GBufferJob]
+    references: list[ReferenceJob]
+    runs: list[MethodJob]
+    metrics: tuple[str, ...]
+    store: ArtifactStore
+    output: Path
+    plugin_paths: tuple[Path, ...]
+    renderer: str
+    environment: dict[str, Any] = field(default_factory=dict)
+
+    def counts(self) -> dict[str, tuple[int, int]]:
+        """(total, already cached) per kind of artifact."""
+
+        def cached(kind, jobs):
+            return sum(self.store.has(kind, j.key) for j in jobs)
+
+        return {
+            "gbuffers": (len(self.gbuffers), cached("gbuffer", self.gbuffers)),
+            "references": (len(self.references), cached("reference", self.references)),
+            "method runs": (len(self.runs), cached("run", self.runs)),
+        }
+
+
+def expand_sweep(params: dict[str, Any], zipped: list[list[str]], where: str) -> list[dict[str, Any]]:
+    """Every parameter setting of a sweep: a list value sweeps; ``zipped`` groups advance together;
+    the groups and the other swept parameters form a cartesian product."""
+    swept = {k: v for k, v in params.items() if isinstance(v, list)}
+    fixed = {k: v for k, v in params.items() if not isinstance(v, list)}
+    for k, v in swept.items():
+        if not v:
+            raise ConfigError(f"{where}.params.{k}: empty sweep (give at least one value)")
+    axes: list[list[dict[str, Any]]] = []
+    grouped: set[str] = set()
+    for i, group in enumerate(zipped):
+        missing = [k for k in group if k not in swept]
+        if missing:
+            raise ConfigError(f"{where}.zip[{i}]: {missing} are not swept parameters (lists) of this method")
+        if grouped & set(group):
+            raise ConfigError(f"{where}.zip[{i}]: a parameter is in two zip groups")
+        lengths = {k: len(swept[k]) for k in group}
+        if len(set(lengths.values())) > 1:
+            raise ConfigError(f"{where}.zip[{i}]: zipped lists must have equal lengths, got {lengths}")
+        grouped |= set(group)
+        axes.append([dict(zip(group, values, strict=True)) for values in zip(*(swept[k] for k in group), strict=True)])
+    for k, v in swept.items():
+        if k not in grouped:
+            axes.append([{k: value} for value in v])
+    settings = []
+    for combo in itertools.product(*axes):
+        setting = dict(fixed)
+        for part in combo:
+            setting.update(part)
+        settings.append(setting)
+    return settings
+
+
+def load_experiment(source: str | Path | dict) -> tuple[ExperimentFile, Path | None]:
+    if isinstance(source, dict):
+        from pydantic import ValidationError
+
+        from aobench.scene.loader import _validation_message
+
+        try:
+            return ExperimentFile.model_validate(source), None
+        except ValidationError as exc:
+            raise ConfigError(_validation_message("<experiment>", exc, source, None)) from None
+    path = Path(source)
+    spec, _ = parse_yaml(path, ExperimentFile)
+    return spec, path
+
+
+def make_plan(source: str | Path | dict, out: str | Path | None = None, renderer: str | None = None) -> Plan:
+    """Validate the experiment and every task it implies; nothing renders here."""
+    from aobench.methods import discover
+    from aobench.metrics import METRIC_COLUMNS
+
+    spec, path = load_experiment(source)
+    label = str(path) if path else "<experiment>"
+    base = path.parent if path else Path.cwd()
+    definition = AODefinition(spec.ao.radius, spec.ao.falloff, spec.ao.weighting)
+
+    plugin_paths = tuple((base / p).resolve() for p in spec.plugin_paths)
+    for i, p in enumerate(plugin_paths):
+        if not p.is_dir():
+            raise ConfigError(f"{label}: plugin_paths[{i}]: {p} is not a folder")
+    registry = discover(plugin_paths)
+
+    metrics = tuple(spec.metrics) if spec.metrics is not None else METRIC_COLUMNS
+    unknown = [m for m in metrics if m not in METRIC_COLUMNS]
+    if unknown:
+        raise ConfigError(f"{label}: metrics: unknown {unknown} (known: {list(METRIC_COLUMNS)})")
+
+    # methods and their settings first: cheap, and most mistakes are here
+    method_settings: list[tuple[type, list[dict]]] = []
+    for i, m in enumerate(spec.methods):
+        where = f"{label}: methods[{i}]"
+        try:
+            cls = registry.get(m.name)
+        except UserError as exc:
+            raise ConfigError(f"{where}.name: {exc}") from None
+        settings = []
+        for setting in expand_sweep(dict(m.params), [list(g) for g in m.zip], where):
+            try:
+                settings.append(cls.resolve(setting, definition))
+            except UserError as exc:
+                raise ConfigError(f"{where}.params: {exc}") from None
+        method_settings.append((cls, settings))
+    channels = tuple(c for c in CHANNELS if any(c in cls.channels for cls, _ in method_settings))
+
+    views: list[View] = []
+    for i, entry in enumerate(spec.scenes):
+        where = f"{label}: scenes[{i}]"
+        scene_path = (base / entry.path).resolve()
+        if not scene_path.is_file():
+            raise ConfigError(f"{where}.path: scene file {scene_path} not found")
+        scene = load_scene(scene_path)
+        names = entry.cameras or [c.name for c in scene.cameras]
+        for j, name in enumerate(names):
+            try:
+                cam = scene.camera(name)
+            except UserError as exc:
+                raise ConfigError(f"{where}.cameras[{j}]: {exc}") from None
+            if entry.resolution:
+                cam = dataclasses.replace(cam, resolution=tuple(entry.resolution))
+            views.append(View(scene, cam, tuple(entry.resolution) if entry.resolution else None))
+
+    output = Path(out) if out is not None else (base / spec.output)
+    store = ArtifactStore(output / ".store")
+    try:
+        store.writable()
+    except OSError as exc:
+        raise ConfigError(f"{label}: output: cannot write to {output} ({exc.strerror or exc})") from None
+
+    if renderer is None:
+        from aobench.runtime import gl_renderer, shared_gl_context
+
+        renderer = gl_renderer(shared_gl_context())
+    env = {"versions": versions(), "machine": machine(), "renderer": renderer}
+
+    gbuffers, references, runs = [], [], []
+    for view in views:
+        cam = view.camera.summary()
+        g = GBufferJob(
+            view,
+            channels,
+            content_key(
+                "gbuffer",
+                view.scene.content_hash,
+                cam,
+                channels,
+                code_hash("gbuffer", "scene", "glsl"),
+                versions()["moderngl"],
+                renderer,
+            ),
+        )
+        r = ReferenceJob(
+            view,
+            definition,
+            spec.reference.target_stderr,
+            spec.reference.max_spp,
+            spec.reference.seed,
+            content_key(
+                "reference",
+                view.scene.content_hash,
+                cam,
+                definition.as_dict(),
+                spec.reference.model_dump(),
+                code_hash("reference", "mitsuba", "scene"),
+                versions()["mitsuba"],
+                versions()["drjit"],
+            ),
+        )
+        gbuffers.append(g)
+        references.append(r)
+        for cls, settings in method_settings:
+            for params in settings:
+                key = content_key(
+                    "run",
+                    cls.name,
+                    cls.source_hash(),
+                    code_hash("methods", "glsl"),
+                    params,
+                    definition.as_dict(),
+                    g.key,
+                    spec.timing.model_dump(),
+                    env,
+                )
+                runs.append(MethodJob(view, cls.name, cls.backend, params, key, g, r))
+    return Plan(
+        spec.name,
+        path,
+        spec,
+        definition,
+        views,
+        gbuffers,
+        references,
+        runs,
+        metrics,
+        store,
+        output,
+        plugin_paths,
+        renderer,
+        env,
+    )

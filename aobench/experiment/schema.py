@@ -1,0 +1,72 @@
+"""The experiment file format (YAML), validated with pydantic: unknown keys are errors.
+
+Documented in the README, section "Experiment files". Paths (scenes, output, plugin_paths)
+are relative to the experiment file.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from aobench.scene.camera import MAX_RESOLUTION
+
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Resolution = tuple[Annotated[int, Field(ge=1, le=MAX_RESOLUTION)], Annotated[int, Field(ge=1, le=MAX_RESOLUTION)]]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SceneEntry(_Strict):
+    path: str
+    cameras: list[str] | None = None  # default: every camera of the scene
+    resolution: Resolution | None = None  # overrides the cameras' resolution
+
+
+class AOSpec(_Strict):
+    radius: Positive = 1.0
+    falloff: Literal["none", "linear", "quadratic"] = "linear"
+    weighting: Literal["uniform", "cosine"] = "uniform"
+
+
+class ReferenceSpec(_Strict):
+    target_stderr: Positive = 0.002
+    max_spp: Annotated[int, Field(ge=1)] = 16384
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class MethodSpec(_Strict):
+    name: str
+    params: dict[str, Any] = {}
+    # groups of swept parameters whose lists advance together instead of forming a product
+    zip: list[list[str]] = []
+
+
+class TimingSpec(_Strict):
+    warmup: Annotated[int, Field(ge=0, le=100)] = 1
+    repeats: Annotated[int, Field(ge=1, le=1000)] = 5
+    time_limit_s: Positive = 300.0
+    clock: Literal["auto", "wall_finish", "gl_query", "wall"] = "auto"
+
+
+class ExperimentFile(_Strict):
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: str = ""
+    scenes: Annotated[list[SceneEntry], Field(min_length=1)]
+    ao: AOSpec = AOSpec()
+    reference: ReferenceSpec = ReferenceSpec()
+    methods: Annotated[list[MethodSpec], Field(min_length=1)]
+    timing: TimingSpec = TimingSpec()
+    metrics: list[str] | None = None  # default: every metric
+    output: str = "results"
+    executor: Literal["local", "ray"] = "local"
+    plugin_paths: list[str] = []
+
+    @field_validator("scenes", mode="before")
+    @classmethod
+    def _scene_shorthand(cls, v: Any) -> Any:
+        # a bare path stands for {path: ...}
+        return [{"path": s} if isinstance(s, str) else s for s in v] if isinstance(v, list) else v
