@@ -214,8 +214,8 @@ def run(
             folder = run_dir / "images" / _view_folder(ref.view)
             for suffix in (".npz", ".png"):
                 _link(store.array_path("reference", ref.key).with_suffix(suffix), folder / f"reference{suffix}")
-    table = pd.DataFrame(rows)
-    table.to_parquet(run_dir / "results.parquet", index=False)
+    pd.DataFrame(rows).to_parquet(run_dir / "results.parquet", index=False)
+    table = pd.read_parquet(run_dir / "results.parquet")  # the caller gets exactly what is stored
     wall = time.perf_counter() - t_start
     manifest.update(
         {
@@ -257,7 +257,8 @@ def _cached_row(job: MethodJob, plan: Plan, run_dir: Path) -> dict:
     return _row(job, plan, "ok", meta, None, True, metrics, _image(job, plan, run_dir))
 
 
-def print_plan(plan: Plan, file=sys.stdout) -> None:
+def print_plan(plan: Plan, file=None) -> None:
+    file = file or sys.stdout
     counts = plan.counts()
     print(
         f"experiment {plan.name}: {len(plan.views)} views (scene x camera), AO {plan.definition.as_dict()}", file=file
