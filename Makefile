@@ -34,3 +34,4 @@ clean:
 bench: setup
 	$(BIN)/python benchmarks/bench_reference.py
 	$(BIN)/python benchmarks/bench_methods.py
+	$(BIN)/python benchmarks/bench_runner.py
