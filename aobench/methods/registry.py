@@ -143,23 +143,13 @@ def _package_subfolders(path: Path) -> list[Path]:
     return sorted(p for p in path.iterdir() if (p / "__init__.py").is_file() and not p.name.startswith((".", "_")))
 
 
-def _builtin_dir(package) -> Path:
-    """The folder of the built-in methods. A normal install has ``aobench_methods/__init__.py``; an
-    editable install may expose the package as a namespace that maps only its sub-packages, and
-    then the folder is the source tree's ``methods/``."""
-    if getattr(package, "__file__", None):
-        return Path(package.__file__).parent
-    source = Path(__file__).resolve().parents[2] / "methods"
-    return next((Path(p) for p in [*package.__path__, source] if (Path(p) / "__init__.py").is_file()), source)
-
-
 def _builtin(reg: Registry) -> None:
     try:
         import aobench_methods
     except ImportError as exc:
         reg.errors.append(PluginError("aobench_methods", "built-in", f"the built-in methods are not installed ({exc})"))
         return
-    for folder in _package_subfolders(_builtin_dir(aobench_methods)):
+    for folder in _package_subfolders(Path(aobench_methods.__file__).parent):
         module = f"aobench_methods.{folder.name}"
         try:
             importlib.import_module(module)
