@@ -403,7 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="output folder (default: the file's output key)")
     p.add_argument("--force", action="store_true", help="recompute everything, ignoring the cache")
     p.add_argument("--dry-run", action="store_true", help="print the plan and what is cached; render nothing")
-    p.add_argument("--executor", default=None, help="override the file's executor (local)")
+    p.add_argument("--executor", default=None, choices=("local", "ray"), help="override the file's executor")
+    p.add_argument("--address", default=None, help="a Ray cluster to join (with --executor ray)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 

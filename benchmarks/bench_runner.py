@@ -24,8 +24,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def timed_run(experiment: Path, out: Path) -> tuple[float, dict]:
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "aobench", "run", str(experiment), "--out", str(out), "--no-progress"],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-m", "aobench", "run", str(experiment), "--out", str(out), "--no-progress"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     wall = time.perf_counter() - t0
     manifests = sorted(out.glob("*/*/manifest.json"), key=lambda p: p.stat().st_mtime)
     return wall, json.loads(manifests[-1].read_text())
@@ -41,8 +44,10 @@ def main() -> int:
         cached, _ = timed_run(args.experiment, out)
     tasks = manifest["task_time_s"]
     print(f"{args.experiment.name}: {manifest['rows']} method runs, {manifest['counts']}")
-    print(f"cold run: {cold:.2f} s wall (whole process); worker task time {tasks:.2f} s; "
-          f"overhead {cold / tasks:.3f}x (target <= 1.15)")
+    print(
+        f"cold run: {cold:.2f} s wall (whole process); worker task time {tasks:.2f} s; "
+        f"overhead {cold / tasks:.3f}x (target <= 1.15)"
+    )
     print(f"cached rerun: {cached:.2f} s wall, {100 * cached / cold:.1f}% of the cold run (target <= 5%)")
     return 0
 

@@ -1,5 +1,9 @@
-"""Executors hand tasks to worker processes. ``local``: one worker process on this machine, one
-task at a time, restarted after a crash or a timeout."""
+"""Executors hand tasks to worker processes and yield their outcomes.
+
+``local``: one worker process on this machine, one task at a time, restarted after a crash or a
+timeout. ``ray``: one worker actor per node of a Ray cluster (aobench/experiment/ray_executor.py).
+Both run the same :class:`aobench.experiment.worker.Worker`, so they give the same results.
+"""
 
 from __future__ import annotations
 
@@ -34,6 +38,12 @@ class LocalExecutor:
         if status != "ready":
             self.close()
             raise UserError(str(info))
+
+    def map(self, items, time_limit_s: float):
+        """Run ``(job, task)`` pairs one at a time; yield ``(job, status, result)`` as each finishes."""
+        for job, task in items:
+            status, result = self.submit(task, time_limit_s)
+            yield job, status, result
 
     def submit(self, task: dict, time_limit_s: float) -> tuple[str, Any]:
         """("ok", result), ("failed", error text) or ("timeout", error text)."""

@@ -118,6 +118,22 @@ def _row(
     return row
 
 
+def make_executor(name: str, store_root: str, plugin_paths: list[str], address: str | None = None):
+    from aobench.errors import UserError
+
+    if name == "local":
+        if address:
+            raise UserError("--address is for the ray executor (use --executor ray)")
+        from aobench.experiment.executor import LocalExecutor
+
+        return LocalExecutor(store_root, plugin_paths)
+    if name == "ray":
+        from aobench.experiment.ray_executor import RayExecutor
+
+        return RayExecutor(store_root, plugin_paths, address)
+    raise UserError(f"unknown executor {name!r} (local or ray)")
+
+
 def run(
     source: str | Path | dict,
     out: str | Path | None = None,
@@ -126,6 +142,7 @@ def run(
     dry_run: bool = False,
     progress: bool = True,
     executor: str | None = None,
+    address: str | None = None,
 ) -> RunResult:
     """Run an experiment (a YAML path or a dict in the same format); the results table and the run folder.
 
@@ -166,14 +183,7 @@ def run(
         rows_file.write(json.dumps(row, default=str) + "\n")
         rows_file.flush()
 
-    from aobench.experiment.executor import LocalExecutor
-
-    chosen = executor or plan.spec.executor
-    if chosen != "local":
-        from aobench.errors import UserError
-
-        raise UserError(f"executor {chosen!r} is not available in this version (use local)")
-    pool = LocalExecutor(str(store.root), [str(p) for p in plan.plugin_paths])
+    pool = make_executor(executor or plan.spec.executor, str(store.root), [str(p) for p in plan.plugin_paths], address)
     limit = plan.spec.timing.time_limit_s
     pending_refs = [r for r in plan.references if force or not store.has("reference", r.key)]
     pending_runs = [j for j in plan.runs if force or not store.has("run", j.key)]
@@ -182,10 +192,10 @@ def run(
     task_seconds = 0.0
     bar = _Progress(len(plan.references) + len(plan.runs), enabled=progress)
     bar.advance(len(plan.references) - len(pending_refs) + len(plan.runs) - len(pending_runs))
+    order = {job.key: i for i, job in enumerate(plan.runs)}
     try:
-        for ref in pending_refs:
-            bar.describe(f"reference {ref.view.label}")
-            status, result = pool.submit(_task(ref, plan, force), limit)
+        bar.describe("references")
+        for ref, status, result in pool.map([(r, _task(r, plan, force)) for r in pending_refs], limit):
             if status == "ok":
                 task_seconds += result["task_time_s"]
             else:
@@ -195,9 +205,9 @@ def run(
         for job in plan.runs:
             if job.key not in pending:
                 emit(_cached_row(job, plan, run_dir))
-                continue
+        bar.describe("method runs")
+        for job, status, result in pool.map([(j, _task(j, plan, force)) for j in pending_runs], limit):
             bar.describe(f"{job.method} {job.view.label}")
-            status, result = pool.submit(_task(job, plan, force), limit)
             if status == "ok":
                 task_seconds += result["task_time_s"]
                 error = failed_refs.get(job.reference.key)
@@ -209,6 +219,7 @@ def run(
         pool.close()
         bar.close()
         rows_file.close()
+    rows.sort(key=lambda row: order[row["task_key"]])  # plan order, whatever order tasks finished in
     for ref in plan.references:
         if store.has("reference", ref.key):
             folder = run_dir / "images" / _view_folder(ref.view)

@@ -226,8 +226,13 @@ def worker_main(conn, store_root: str, plugin_paths: list[str]) -> None:
             return
         if task is None:
             return
-        try:
-            conn.send(("ok", worker.run(task)))
-        except Exception as exc:
-            tb = traceback.extract_tb(exc.__traceback__)[-1]
-            conn.send(("error", f"{type(exc).__name__}: {exc} (at {Path(tb.filename).name}:{tb.lineno})"))
+        conn.send(run_safely(worker, task))
+
+
+def run_safely(worker: Worker, task: dict) -> tuple[str, Any]:
+    """("ok", result), or ("error", text) naming the exception and where it was raised."""
+    try:
+        return "ok", worker.run(task)
+    except Exception as exc:
+        tb = traceback.extract_tb(exc.__traceback__)[-1]
+        return "error", f"{type(exc).__name__}: {exc} (at {Path(tb.filename).name}:{tb.lineno})"

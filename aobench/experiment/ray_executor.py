@@ -1,0 +1,137 @@
+"""The ``ray`` executor: hand the runner's tasks to a Ray cluster (an existing distributed engine).
+
+One worker actor per node holds a :class:`~aobench.experiment.worker.Worker` (its GL context,
+loaded scenes, method instances) and runs one task at a time, so timed tasks never share a node
+with other rendering. Nodes are counted by the custom resource ``aobench_node`` (one per node:
+``ray start --resources '{"aobench_node": 1}'``; a local instance started here has it); without
+it one actor runs. On a cluster with GPUs each actor also takes one GPU (GL and Mitsuba's cuda
+variant then use it). Every node must see the artifact store at the same path (a shared
+filesystem); entries are written atomically, so two actors finishing the same task leave one
+whole entry.
+
+A task that raises returns its error as a failure row; an actor that dies (a crash, a kill) is
+restarted by Ray and its task is tried once more, then becomes a failure row; a task past the
+time limit has its actor killed (and restarted) and becomes a timeout row.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import time
+from typing import Any
+
+from aobench.errors import UserError
+
+NODE_RESOURCE = "aobench_node"
+MAX_RETRIES = 1  # a task whose actor dies is tried once more before it becomes a failure row
+
+
+class _RayWorker:
+    """The actor: a Worker created on first use in the actor's process."""
+
+    def __init__(self, store_root: str, plugin_paths: list[str]) -> None:
+        self.args = (store_root, plugin_paths)
+        self.worker = None
+
+    def run(self, task: dict) -> tuple[str, Any]:
+        from aobench.experiment.worker import Worker, run_safely
+
+        if self.worker is None:
+            try:
+                self.worker = Worker(*self.args)
+            except Exception as exc:
+                return "error", f"worker start-up failed on {os.uname().nodename}: {type(exc).__name__}: {exc}"
+        return run_safely(self.worker, task)
+
+
+class RayExecutor:
+    name = "ray"
+
+    def __init__(
+        self, store_root: str, plugin_paths: list[str], address: str | None = None, num_cpus: int | None = None
+    ) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise UserError("the ray executor needs Ray: pip install 'aobench[ray]'") from None
+        self.ray = ray
+        self.started_here = False
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(
+                    num_cpus=num_cpus or os.cpu_count(),
+                    resources={NODE_RESOURCE: 1},
+                    include_dashboard=False,
+                    log_to_driver=False,
+                )
+                self.started_here = True
+        resources = ray.cluster_resources()
+        nodes = int(resources.get(NODE_RESOURCE, 0))
+        options: dict[str, Any] = {"max_restarts": -1, "max_task_retries": 0, "num_cpus": 1}
+        if nodes:
+            options["resources"] = {NODE_RESOURCE: 1}
+        if resources.get("GPU", 0) >= max(1, nodes):
+            options["num_gpus"] = 1
+        actor = ray.remote(**options)(_RayWorker)
+        self.actors = [actor.remote(store_root, plugin_paths) for _ in range(max(1, nodes))]
+
+    def map(self, items, time_limit_s: float):
+        """Dispatch ``(job, task)`` pairs to the actors; yield ``(job, status, result)`` as each finishes."""
+        ray = self.ray
+        pending = collections.deque(items)
+        free = list(self.actors)
+        inflight: dict[Any, tuple[Any, Any, float]] = {}
+        attempts: dict[int, int] = {}
+        task_of = {id(job): task for job, task in pending}
+        while pending or inflight:
+            while free and pending:
+                job, task = pending.popleft()
+                actor = free.pop()
+                inflight[actor.run.remote(task)] = (job, actor, time.monotonic() + time_limit_s)
+            next_deadline = min(deadline for _, _, deadline in inflight.values())
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=max(0.0, next_deadline - time.monotonic()))
+            if ready:
+                ref = ready[0]
+                job, actor, _ = inflight.pop(ref)
+                try:
+                    status, result = ray.get(ref)
+                    yield job, ("ok" if status == "ok" else "failed"), result
+                except ray.exceptions.RayError as exc:
+                    # The actor died (this task crashed it) or was restarting (an earlier task
+                    # crashed or timed out): retry once on the restarted actor, then give up.
+                    attempts[id(job)] = attempts.get(id(job), 0) + 1
+                    if attempts[id(job)] <= MAX_RETRIES:
+                        time.sleep(0.5)
+                        pending.appendleft((job, task_of[id(job)]))
+                    else:
+                        yield (
+                            job,
+                            "failed",
+                            (
+                                f"the Ray worker died during the task ({type(exc).__name__}; "
+                                f"{attempts[id(job)]} attempts)"
+                            ),
+                        )
+                free.append(actor)
+                continue
+            now = time.monotonic()
+            for ref, (job, actor, deadline) in list(inflight.items()):
+                if deadline <= now:
+                    del inflight[ref]
+                    ray.kill(actor, no_restart=False)  # Ray restarts it; the task is abandoned
+                    yield (
+                        job,
+                        "timeout",
+                        f"exceeded the task time limit of {time_limit_s:g} s; the Ray worker was stopped",
+                    )
+                    free.append(actor)
+
+    def close(self) -> None:
+        for actor in self.actors:
+            self.ray.kill(actor, no_restart=True)
+        self.actors = []
+        if self.started_here:
+            self.ray.shutdown()
