@@ -22,6 +22,7 @@ import numpy as np
 from aobench import __version__
 from aobench.experiment.plan import MethodJob, Plan, make_plan
 from aobench.experiment.worker import compute_score
+from aobench.fileio import atomic_write
 
 SCHEMA_VERSION = 1
 
@@ -41,9 +42,8 @@ def _git_commit() -> str | None:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
+    text = json.dumps(data, indent=2, default=str).encode()
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def _link(src: Path, dst: Path) -> None:

@@ -12,29 +12,18 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from aobench.fileio import atomic_write
 
 
 def content_key(*parts: Any) -> str:
     """SHA-256 of a canonical JSON rendering of ``parts`` (dicts sorted by key)."""
     text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class ArtifactStore:
@@ -50,9 +39,9 @@ class ArtifactStore:
     def put(self, kind: str, key: str, arrays: dict[str, np.ndarray] | None, metadata: dict) -> Path:
         base = self._base(kind, key)
         if arrays:
-            _atomic_write(base.with_suffix(".npz"), lambda fh: np.savez_compressed(fh, **arrays))
+            atomic_write(base.with_suffix(".npz"), lambda fh: np.savez_compressed(fh, **arrays))
         data = json.dumps({**metadata, "key": key, "kind": kind}, indent=1, default=str).encode()
-        _atomic_write(base.with_suffix(".json"), lambda fh: fh.write(data))
+        atomic_write(base.with_suffix(".json"), lambda fh: fh.write(data))
         return base
 
     def metadata(self, kind: str, key: str) -> dict:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ import numpy as np
 
 from aobench import __version__
 from aobench.errors import UserError
+from aobench.fileio import atomic_write
 
 SCHEMA_VERSION = 1
 ARRAYS = ("accessibility", "stderr", "spp", "mask")
@@ -40,17 +40,9 @@ def reference_metadata(result, scene) -> dict[str, Any]:
 
 def save_reference(path: str | Path, result, scene) -> Path:
     """Write the reference atomically (a temporary file renamed into place: never a half-written file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(
-            fh,
-            **{name: getattr(result, name) for name in ARRAYS},
-            metadata=np.array(json.dumps(reference_metadata(result, scene))),
-        )
-    os.replace(tmp, path)
-    return path
+    arrays = {name: getattr(result, name) for name in ARRAYS}
+    meta = np.array(json.dumps(reference_metadata(result, scene)))
+    return atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays, metadata=meta))
 
 
 def load_reference(path: str | Path) -> dict[str, Any]:
