@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from aobench.experiment import run
-from tests.test_runner import FAULTY, FAULTY_SHADER, ROOT, _experiment
+from tests.test_runner import _experiment, faulty_experiment
 
 ray = pytest.importorskip("ray", reason="the ray extra is installed by make test")
 
@@ -50,21 +50,7 @@ def test_ray_gives_the_same_images_and_metrics_as_the_local_executor(tmp_path, l
 
 
 def test_ray_worker_faults_become_rows_and_the_run_goes_on(tmp_path, local_ray):
-    folder = tmp_path / "plugins" / "faulty"
-    folder.mkdir(parents=True)
-    (folder / "__init__.py").write_text(FAULTY)
-    (folder / "faulty.frag.glsl").write_text(FAULTY_SHADER)
-    spec = _experiment(
-        tmp_path,
-        executor="ray",
-        plugin_paths=[str(tmp_path / "plugins")],
-        scenes=[{"path": str(ROOT / "scenes" / "groove.yaml"), "resolution": [24, 18]}],
-        methods=[
-            {"name": "faulty", "params": {"mode": ["raise", "crash", "hang", "ok"]}},
-            {"name": "hbao", "params": {"directions": 4}},
-        ],
-        timing={"warmup": 0, "repeats": 1, "time_limit_s": 8},
-    )
+    spec = faulty_experiment(tmp_path, executor="ray")
     table, _ = run(spec, progress=False)
     status = {json.loads(p).get("mode", "hbao"): s for p, s in zip(table["params"], table["status"], strict=True)}
     assert status == {"raise": "failed", "crash": "failed", "hang": "timeout", "ok": "ok", "hbao": "ok"}

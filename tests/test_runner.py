@@ -291,12 +291,13 @@ void main() { out_accessibility = 1.0; }
 """
 
 
-def test_raising_hanging_and_crashing_methods_become_failure_rows(tmp_path):
+def faulty_experiment(tmp_path: Path, **overrides) -> dict:
+    """The `faulty` plugin (raise, hang, crash, ok) beside HBAO on a tiny view, 8 s time limit."""
     folder = tmp_path / "plugins" / "faulty"
     folder.mkdir(parents=True)
     (folder / "__init__.py").write_text(FAULTY)
     (folder / "faulty.frag.glsl").write_text(FAULTY_SHADER)
-    spec = _experiment(
+    return _experiment(
         tmp_path,
         plugin_paths=[str(tmp_path / "plugins")],
         scenes=[{"path": str(ROOT / "scenes" / "groove.yaml"), "resolution": [24, 18]}],
@@ -305,7 +306,12 @@ def test_raising_hanging_and_crashing_methods_become_failure_rows(tmp_path):
             {"name": "hbao", "params": {"directions": 4}},
         ],
         timing={"warmup": 0, "repeats": 1, "time_limit_s": 8},
+        **overrides,
     )
+
+
+def test_raising_hanging_and_crashing_methods_become_failure_rows(tmp_path):
+    spec = faulty_experiment(tmp_path)
     table, _run_dir = run(spec, progress=False)
     status = {
         json.loads(p)["mode"] if "mode" in p else "hbao": s
