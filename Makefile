@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.aobench-installed
 
-.PHONY: setup system run test lint bench clean
+.PHONY: setup system chromium run test lint bench clean
 
 setup: system $(STAMP)
 
@@ -25,7 +25,10 @@ run: setup
 lint: setup
 	$(BIN)/ruff check .
 
-test: lint
+chromium:
+	@tools/install-chromium.sh
+
+test: lint chromium
 	$(BIN)/python -m pytest -q
 
 clean:

@@ -341,6 +341,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     print_summary(result.table)
     print(f"results: {result.run_dir / 'results.parquet'}")
+    if not args.no_report:
+        from aobench.report import report_run
+
+        try:
+            print(f"report: {report_run(result.run_dir)}")
+        except UserError as exc:  # the run itself succeeded; say why there is no report
+            print(f"aobench: warning: no report: {exc}", file=sys.stderr)
     return 0
 
 
@@ -406,6 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default=None, choices=("local", "ray"), help="override the file's executor")
     p.add_argument("--address", default=None, help="a Ray cluster to join (with --executor ray)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-report", action="store_true", help="do not write report.md and report.html into the run folder")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scene", help="print a scene's objects, triangle counts, bounds and cameras")
@@ -469,6 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenes", nargs="*", type=Path, help="scene files (default: every shipped scene)")
     p.add_argument("--out", default="results/previews")
     p.set_defaults(func=cmd_preview)
+
+    from aobench.report.cli import add_parser as add_report_parser
+
+    add_report_parser(sub)
     return parser
 
 

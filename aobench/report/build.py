@@ -1,0 +1,94 @@
+"""Shared pieces of a report's output: the folder layout and the writer that files figures and tables.
+
+Layout of a report written to OUT (the run folder, or ``--out``)::
+
+    OUT/report.md                        Markdown; links the files below
+    OUT/report.html                      self-contained: figures embedded, no network
+    OUT/report/figures/<name>.png|svg|pdf
+    OUT/report/figures/<name>.csv        the data behind a plot
+    OUT/report/tables/<name>.csv|tex     every table: CSV (full precision) and LaTeX (booktabs)
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from aobench.report import document as doc
+from aobench.report.figures import SavedFigure, save_figure
+from aobench.report.tables import Table
+
+
+def slug(*parts: str) -> str:
+    """A file-name-safe name: scene and camera names may hold any character."""
+    return "__".join(re.sub(r"[^A-Za-z0-9_.-]+", "-", str(p)).strip("-") or "x" for p in parts)
+
+
+@dataclass
+class Files:
+    """What a report wrote."""
+
+    out: Path
+    markdown: Path | None = None
+    html: Path | None = None
+    figures: list[SavedFigure] = field(default_factory=list)
+    tables: list[Path] = field(default_factory=list)
+    data: list[Path] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)  # what the reported run(s) lack (incomplete runs)
+
+    @property
+    def figures_dir(self) -> Path:
+        return self.out / "report" / "figures"
+
+    @property
+    def tables_dir(self) -> Path:
+        return self.out / "report" / "tables"
+
+    def table(self, table: Table) -> doc.TableBlock:
+        paths = table.write(self.tables_dir)
+        self.tables += list(paths.values())
+        return doc.TableBlock(table, paths)
+
+    def figure(self, fig, name: str, caption: str, alt: str) -> doc.FigureBlock:
+        saved = save_figure(fig, self.figures_dir, name, caption, alt)
+        self.figures.append(saved)
+        return doc.FigureBlock(saved)
+
+    def plot_data(self, name: str, header: list[str], rows: list[list]) -> Path:
+        self.figures_dir.mkdir(parents=True, exist_ok=True)
+        path = self.figures_dir / f"{name}.csv"
+        with path.open("w", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(header)
+            writer.writerows([[repr(v) if isinstance(v, float) else v for v in row] for row in rows])
+        self.data.append(path)
+        return path
+
+    def write_documents(self, blocks: list, title: str) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.markdown = self.out / "report.md"
+        self.html = self.out / "report.html"
+        listing = self.listing()
+        blocks = [*blocks, doc.Heading(2, "Files"), doc.Items(listing)]
+        _atomic_text(self.markdown, doc.to_markdown(blocks, self.out))
+        _atomic_text(self.html, doc.to_html(blocks, title))
+
+    def listing(self) -> list[str]:
+        def rel(p: Path) -> str:
+            return p.relative_to(self.out).as_posix()
+
+        items = ["report.md: this report in Markdown", "report.html: the same, self-contained (figures embedded)"]
+        for f in self.figures:
+            items.append(f"{', '.join(rel(p) for p in f.paths.values())}: {f.alt}")
+        items += [f"{rel(p)}: the data behind the plot of the same name" for p in self.data]
+        items += [f"{rel(p)}" for p in self.tables]
+        return items
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    # The runner may write a report while someone has the old one open: never a half-written file.
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)

@@ -1,0 +1,79 @@
+"""The ``report`` verb: ``aobench report RUN_DIR [RUN_DIR_B] [--allow-mixed-devices] [--out DIR]``.
+
+``add_parser(subparsers)`` adds it to the ``aobench`` command; ``main`` runs it alone
+(``python -m aobench.report``) with the same error handling as ``aobench``: a UserError is one
+message on stderr and exit code 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from aobench.errors import UserError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "report",
+        help="write report.md and a self-contained report.html of a run folder, or compare two runs",
+        description="Tables, plots and image grids from what a run stored (it renders nothing). With two run "
+        "folders: errors and times side by side, refused when they were timed on different devices.",
+    )
+    p.add_argument("run_dir", type=Path, help="a run folder, results/<experiment>/<run-id>/")
+    p.add_argument("run_dir_b", type=Path, nargs="?", default=None, help="a second run folder to compare with")
+    p.add_argument(
+        "--allow-mixed-devices",
+        action="store_true",
+        help="compare runs timed on different machines or renderers (the report says which timed what)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: the run folder; for a comparison RUN_DIR/compare-<experiment>__<run-id of B>)",
+    )
+    p.set_defaults(func=cmd_report)
+    return p
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    if args.run_dir_b is None:
+        if args.allow_mixed_devices:
+            raise UserError("--allow-mixed-devices needs two run folders to compare")
+        from aobench.report.run_report import write_report
+
+        files = write_report(args.run_dir, args.out)
+    else:
+        from aobench.report.compare import write_comparison
+
+        files = write_comparison(args.run_dir, args.run_dir_b, args.out, allow_mixed_devices=args.allow_mixed_devices)
+    if files.missing:
+        # Still exit 0: the report of what the run has is written, and lists what it lacks.
+        print(
+            f"aobench: warning: incomplete run, reported what it stored; missing: {files.missing[0]}"
+            + (f" (and {len(files.missing) - 1} more, listed in the report)" if len(files.missing) > 1 else ""),
+            file=sys.stderr,
+        )
+    print(
+        f"wrote {files.markdown} and {files.html.name} ({len(files.figures)} figures as PNG, SVG and PDF; "
+        f"{len(files.tables) // 2} tables as CSV and LaTeX) under {files.out}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aobench")
+    add_parser(parser.add_subparsers(dest="verb", required=True))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(["report", *argv])
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"aobench: error: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,189 @@
+"""Report tables: one model, four writers (CSV, LaTeX booktabs, Markdown, HTML).
+
+A table keeps the raw values (what the CSV holds, at full precision, so a script or a test reads
+back exactly the stored numbers) and the text shown in the report, the LaTeX file and the
+Markdown (rounded to what a reader compares).
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Column:
+    key: str  # the CSV header and the raw value's key
+    header: str  # what a reader sees
+    numeric: bool = False  # right-aligned
+
+
+@dataclass
+class Table:
+    name: str  # file stem: tables/<name>.csv and .tex
+    title: str
+    columns: list[Column]
+    raw: list[dict[str, Any]] = field(default_factory=list)
+    shown: list[dict[str, str]] = field(default_factory=list)
+    caption: str = ""
+    # Columns only a script needs (keys, JSON parameters): in the CSV, not in the shown tables.
+    hidden: set[str] = field(default_factory=set)
+
+    @property
+    def shown_columns(self) -> list[Column]:
+        return [c for c in self.columns if c.key not in self.hidden]
+
+    def add(self, raw: dict[str, Any], shown: dict[str, str] | None = None) -> None:
+        """A row: its raw values and, where a column is shown differently, its text."""
+        shown = shown or {}
+        self.raw.append({c.key: raw.get(c.key) for c in self.columns})
+        self.shown.append({c.key: shown.get(c.key, format_value(raw.get(c.key))) for c in self.columns})
+
+    def __len__(self) -> int:
+        return len(self.raw)
+
+    # ------------------------------------------------------------------ writers
+
+    def csv_text(self) -> str:
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow([c.key for c in self.columns])
+        for row in self.raw:
+            writer.writerow([_csv_value(row[c.key]) for c in self.columns])
+        return out.getvalue()
+
+    def latex_text(self) -> str:
+        """A booktabs table (\\toprule, \\midrule, \\bottomrule; no vertical rules) in a table float."""
+        spec = "".join("r" if c.numeric else "l" for c in self.shown_columns)
+        label = "tab:" + "".join(ch if ch.isalnum() else "-" for ch in self.name)
+        lines = [
+            "% aobench report table; needs \\usepackage{booktabs}",
+            "\\begin{table}[htbp]",
+            "  \\centering",
+            f"  \\caption{{{latex_escape(self.title)}{'. ' + latex_escape(self.caption) if self.caption else ''}}}",
+            f"  \\label{{{label}}}",
+            f"  \\begin{{tabular}}{{{spec}}}",
+            "    \\toprule",
+            "    " + " & ".join(latex_escape(c.header) for c in self.shown_columns) + " \\\\",
+            "    \\midrule",
+        ]
+        for row in self.shown:
+            cells = [_latex_cell(row[c.key], c.numeric) for c in self.shown_columns]
+            lines.append("    " + " & ".join(cells) + " \\\\")
+        lines += ["    \\bottomrule", "  \\end{tabular}", "\\end{table}", ""]
+        return "\n".join(lines)
+
+    def markdown_text(self) -> str:
+        def cell(text: str) -> str:
+            return text.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+
+        lines = [
+            "| " + " | ".join(cell(c.header) for c in self.shown_columns) + " |",
+            "|" + "|".join("---:" if c.numeric else "---" for c in self.shown_columns) + "|",
+        ]
+        lines += ["| " + " | ".join(cell(row[c.key]) for c in self.shown_columns) + " |" for row in self.shown]
+        return "\n".join(lines)
+
+    def html_text(self) -> str:
+        head = "".join(
+            f"<th{' class=num' if c.numeric else ''}>{html.escape(c.header)}</th>" for c in self.shown_columns
+        )
+        body = "".join(
+            "<tr>"
+            + "".join(
+                f"<td{' class=num' if c.numeric else ''}>{html.escape(row[c.key])}</td>" for c in self.shown_columns
+            )
+            + "</tr>"
+            for row in self.shown
+        )
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+    def write(self, folder: Path) -> dict[str, Path]:
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {"csv": folder / f"{self.name}.csv", "tex": folder / f"{self.name}.tex"}
+        paths["csv"].write_text(self.csv_text())
+        paths["tex"].write_text(self.latex_text())
+        return paths
+
+
+def format_value(value: Any, digits: int = 4) -> str:
+    """Numbers to ``digits`` significant digits; NaN and None as '-'."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "-"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return f"{value:.{digits}g}"
+    try:  # numpy scalars
+        import numpy as np
+
+        if isinstance(value, np.integer):
+            return str(int(value))
+        if isinstance(value, np.floating):
+            return format_value(float(value), digits)
+    except ImportError:  # pragma: no cover - numpy is a dependency
+        pass
+    return str(value)
+
+
+def signed(value: Any, digits: int = 4) -> str:
+    """A signed number: '+0.0123', '-0.0045' (for bias, where the sign is the finding)."""
+    text = format_value(value, digits)
+    if text == "0":
+        return text
+    return f"+{text}" if text not in ("-", "inf", "-inf") and not text.startswith("-") else text
+
+
+def _csv_value(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)  # the shortest text that reads back as the same float
+    try:
+        import numpy as np
+
+        if isinstance(value, np.floating):
+            return repr(float(value))
+        if isinstance(value, np.integer):
+            return int(value)
+    except ImportError:  # pragma: no cover
+        pass
+    return value
+
+
+_LATEX_SPECIAL = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "<": r"\textless{}",
+    ">": r"\textgreater{}",
+}
+
+
+def latex_escape(text: str) -> str:
+    return "".join(_LATEX_SPECIAL.get(ch, ch) for ch in str(text))
+
+
+def _latex_cell(text: str, numeric: bool) -> str:
+    # A number's minus sign set as a math minus, not a hyphen, as a paper would print it.
+    if numeric and text.startswith("-") and len(text) > 1:
+        return "$-$" + latex_escape(text[1:])
+    return latex_escape(text)
