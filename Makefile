@@ -30,6 +30,7 @@ chromium:
 
 test: lint chromium
 	$(BIN)/python -m pytest -q
+	$(BIN)/aobench stress --quick --out results/stress-quick
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

@@ -473,6 +473,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_render)
 
+    from aobench.stress.cli import add_parser as add_stress_parser
+
+    add_stress_parser(sub)
+
     p = sub.add_parser("preview", help="write depth and normal previews (PNG) of scenes")
     p.add_argument("scenes", nargs="*", type=Path, help="scene files (default: every shipped scene)")
     p.add_argument("--out", default="results/previews")

@@ -24,6 +24,15 @@ CHANNELS = ("view_depth", "view_normal")
 
 _HERE = Path(__file__).parent
 
+LOG_DEPTH_ABOVE = 1e4
+"""Above this far / near ratio the depth test uses a logarithmic depth (gbuffer.frag.glsl). OpenGL's
+projective depth in a 24-bit buffer resolves a relative step of (z / near) 2^-24, at worst
+(far / near) 2^-24 = 6e-4 at this ratio; beyond it surfaces in contact start to swap (the floor
+won 2 of 2752 pixels from the sphere resting on it at far / near = 1e7, 120 at 1e8, and every pixel
+was lost at 1e16: the stress suite's near/far cases). Writing gl_FragDepth turns off the early depth
+test, which costs about 20% of the G-buffer's draw time at 1024 x 768 on llvmpipe, so ordinary
+ratios (the shipped scenes have at most 1.2e3) keep the projective depth."""
+
 
 @dataclass(frozen=True, eq=False)
 class GBuffer:
@@ -56,24 +65,117 @@ def _check_channels(channels: Iterable[str]) -> tuple[str, ...]:
     return wanted
 
 
-def triangle_soup(scene: Scene, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
-    """View-space corners (3M, 3) and their normals (3M, 3), float32, three per triangle.
+# ---------------------------------------------------------------- clipping huge triangles in float64
+#
+# GL clips and sets up triangles in float32. A triangle whose corners lie far outside the view
+# (a floor of 2e6 units seen from 5 units away) loses its interpolated attributes to cancellation
+# (view depth off by 3.5e-3 at 1e6, normals by more than 0.1 degree) or is dropped by llvmpipe
+# altogether (nothing drawn from 2e6 on): found by the stress suite's huge-triangle cases
+# (aobench/stress; tests/test_stress.py::test_huge_triangles_are_drawn_with_exact_depth). Such triangles are cut here, in float64 view
+# space, to the view frustum widened by CLIP_GUARD_BAND, between half the near and twice the far
+# plane, so GL only ever sees corners of moderate size and does the exact near and far clip itself.
+# Attributes are interpolated linearly in view space at the cuts, which is what perspective-correct
+# interpolation does, so a clipped triangle renders exactly the pixels and values of the original.
 
-    Face-normal objects repeat each triangle's geometric normal at its corners; vertex-normal
-    objects carry their vertex normals (interpolated and renormalised per pixel, as Mitsuba does).
+CLIP_GUARD_BAND = 2.0
+"""The frustum a huge triangle is cut to, as a multiple of the view's half-width and half-height."""
+
+CLIP_TRIGGER = 64.0
+"""A triangle is cut only when a corner lies outside the frustum widened by this factor (or outside
+[near / 2, 2 far] in depth); ordinary triangles that cross the screen's edge are left to GL."""
+
+
+def _half_spaces(camera: Camera, band: float, near_factor: float, far_factor: float) -> np.ndarray:
+    """Rows (a, b) with a . p + b >= 0 inside: four side planes of the widened frustum, near, far."""
+    tx, ty = band * camera.tan_half_fov_y * camera.aspect, band * camera.tan_half_fov_y
+    return np.array(
+        [
+            [-1.0, 0.0, -tx, 0.0],  # x <= tx * depth (depth = -z)
+            [1.0, 0.0, -tx, 0.0],  # x >= -tx * depth
+            [0.0, -1.0, -ty, 0.0],
+            [0.0, 1.0, -ty, 0.0],
+            [0.0, 0.0, -1.0, -near_factor * camera.near],  # depth >= near_factor * near
+            [0.0, 0.0, 1.0, far_factor * camera.far],  # depth <= far_factor * far
+        ]
+    )
+
+
+def _clip_polygon(points: list[np.ndarray], attrs: list[np.ndarray], planes: np.ndarray):
+    """Sutherland-Hodgman: the part of a convex polygon inside every half-space, attributes carried."""
+    for plane in planes:
+        if not points:
+            break
+        dist = [float(plane[:3] @ p + plane[3]) for p in points]
+        out_p, out_a = [], []
+        for i in range(len(points)):
+            j = (i + 1) % len(points)
+            if dist[i] >= 0.0:
+                out_p.append(points[i])
+                out_a.append(attrs[i])
+            if (dist[i] >= 0.0) != (dist[j] >= 0.0):
+                t = dist[i] / (dist[i] - dist[j])
+                out_p.append(points[i] + t * (points[j] - points[i]))
+                out_a.append(attrs[i] + t * (attrs[j] - attrs[i]))
+        points, attrs = out_p, out_a
+    return points, attrs
+
+
+def clip_huge_triangles(
+    corners: np.ndarray, normals: np.ndarray, camera: Camera
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Triangles (M, 3, 3) float64 view space with their corner normals, the huge ones cut to the
+    guard band (fan-triangulated), those wholly outside one side of it dropped. Returns the new
+    corners, corner normals and, per output triangle, the index of the input triangle it came from."""
+    trigger = _half_spaces(camera, CLIP_TRIGGER, 0.5, 2.0)
+    dist = corners @ trigger[:, :3].T + trigger[:, 3]  # (M, 3 corners, 6 planes)
+    huge = ~(dist >= 0.0).all(axis=(1, 2))
+    if not huge.any():
+        return corners, normals, np.arange(len(corners))
+    planes = _half_spaces(camera, CLIP_GUARD_BAND, 0.5, 2.0)
+    keep = np.flatnonzero(~huge)
+    new_c, new_n, origin = [corners[keep]], [normals[keep]], [keep]
+    for i in np.flatnonzero(huge):
+        pts, att = _clip_polygon(list(corners[i]), list(normals[i]), planes)
+        if len(pts) < 3:
+            continue
+        fan = [(0, k, k + 1) for k in range(1, len(pts) - 1)]
+        new_c.append(np.array([[pts[a], pts[b], pts[c]] for a, b, c in fan]))
+        new_n.append(np.array([[att[a], att[b], att[c]] for a, b, c in fan]))
+        origin.append(np.full(len(fan), i))
+    return np.concatenate(new_c), np.concatenate(new_n), np.concatenate(origin)
+
+
+def triangle_soup(scene: Scene, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """View-space corners (3M, 3), their normals (3M, 3) and their triangle's plane (3M, 4), float32.
+
+    Face-normal objects carry zero corner normals and take their triangle's geometric normal from
+    the plane; vertex-normal objects carry their vertex normals (interpolated and renormalised per
+    pixel, as Mitsuba does). The plane (unit geometric normal n and offset c, n . p = c) is computed
+    in float64 from the original triangle: the fragment shader intersects the pixel's ray with it
+    for the view depth. Huge triangles are cut to the view first (clip_huge_triangles).
     """
-    positions, normals = [], []
+    positions, normals, planes = [], [], []
     for obj in scene.objects:
         corners = camera.to_view(obj.vertices)[obj.faces]  # (M, 3, 3) float64
+        geo = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            geo /= np.linalg.norm(geo, axis=1, keepdims=True)
         if obj.vertex_normals is None:
-            n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-            n /= np.linalg.norm(n, axis=1, keepdims=True)
-            n = np.repeat(n[:, None, :], 3, axis=1)
+            # no corner normals: the fragment shader takes the exact flat normal of the plane, where
+            # interpolating three equal normals over a clipped triangle rounds (8e-6 seen)
+            n = np.zeros_like(corners)
         else:
             n = camera.directions_to_view(obj.vertex_normals)[obj.faces]
+        plane = np.concatenate([geo, np.sum(geo * corners[:, 0], axis=1, keepdims=True)], axis=1)
+        corners, n, origin = clip_huge_triangles(corners, n, camera)
         positions.append(corners.reshape(-1, 3))
         normals.append(n.reshape(-1, 3))
-    return np.concatenate(positions).astype(np.float32), np.concatenate(normals).astype(np.float32)
+        planes.append(np.repeat(plane[origin], 3, axis=0))
+    return (
+        np.concatenate(positions).astype(np.float32),
+        np.concatenate(normals).astype(np.float32),
+        np.concatenate(planes).astype(np.float32),
+    )
 
 
 class GBufferRenderer:
@@ -83,17 +185,20 @@ class GBufferRenderer:
         self.ctx = ctx
         self._programs: dict[tuple[str, ...], object] = {}
 
-    def _program(self, channels: tuple[str, ...]):
-        if channels not in self._programs:
+    def _program(self, channels: tuple[str, ...], log_depth: bool):
+        key = (channels, log_depth)
+        if key not in self._programs:
             defines: dict[str, object] = {}
             for location, c in enumerate(channels):
                 defines[f"WITH_{c.upper()}"] = None
                 defines[f"{c.upper()}_LOCATION"] = location
-            self._programs[channels] = self.ctx.program(
+            if log_depth:
+                defines["LOG_DEPTH"] = None
+            self._programs[key] = self.ctx.program(
                 vertex_shader=load_shader(_HERE / "gbuffer.vert.glsl"),
                 fragment_shader=load_shader(_HERE / "gbuffer.frag.glsl", defines),
             )
-        return self._programs[channels]
+        return self._programs[key]
 
     def render(self, scene: Scene, camera: Camera, channels: Iterable[str] = CHANNELS) -> GBuffer:
         ctx = self.ctx
@@ -101,14 +206,27 @@ class GBufferRenderer:
 
         channels = _check_channels(channels)
         w, h = camera.resolution
-        positions, normals = triangle_soup(scene, camera)
-        prog = self._program(channels)
+        positions, normals, planes = triangle_soup(scene, camera)
+        prog = self._program(channels, camera.far / camera.near > LOG_DEPTH_ABOVE)
         prog["u_projection"].write(camera.projection_matrix().T.astype("f4").tobytes())
+        uniforms = {
+            "u_resolution": (float(w), float(h)),
+            "u_tan_half_fov": (camera.tan_half_fov_y * camera.aspect, camera.tan_half_fov_y),
+            "u_near": camera.near,
+            "u_inv_log2_far_over_near": 1.0 / np.log2(camera.far / camera.near),
+        }
+        for name, value in uniforms.items():
+            if name in prog:  # unused uniforms are optimised away by the compiler
+                prog[name].value = value
         vbo_p = ctx.buffer(positions.tobytes())
         vbo_n = ctx.buffer(normals.tobytes())
+        vbo_plane = ctx.buffer(planes.tobytes())
         content = [(vbo_p, "3f", "in_position")]
-        if "in_normal" in prog:  # the normal input is optimised away when normals are not asked for
-            content.append((vbo_n, "3f", "in_normal"))
+        # inputs the compiler optimised away: the normal without view_normal, the plane when the
+        # fragment shader needs no depth (a mask-only G-buffer with the projective depth test)
+        for vbo, layout, name in ((vbo_n, "3f", "in_normal"), (vbo_plane, "4f", "in_plane")):
+            if name in prog:
+                content.append((vbo, layout, name))
         vao = ctx.vertex_array(prog, content)
         targets = {c: ctx.texture((w, h), 1 if c == "view_depth" else 4, dtype="f4") for c in channels}
         depth = ctx.depth_texture((w, h))
@@ -134,7 +252,7 @@ class GBufferRenderer:
                 a[~mask] = np.nan
                 out[c] = a
         finally:
-            release_gl(ctx, fbo, depth, *targets.values(), vao, vbo_p, vbo_n)
+            release_gl(ctx, fbo, depth, *targets.values(), vao, vbo_p, vbo_n, vbo_plane)
         return GBuffer(camera=camera, mask=mask, time_ms=time_ms, **out)
 
 

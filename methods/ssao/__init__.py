@@ -23,9 +23,9 @@ points (the hemisphere folds the sphere's z to |z|), scaled by lerp(0.1, 1, (i/N
 lie near P.
 
 Constants. The kernel and the 4x4 noise tile are made here, in Python, from
-``numpy.random.default_rng(seed)`` (:func:`ssao_constants`) and uploaded as uniform arrays;
-the tile size and the Gram-Schmidt threshold are #defines from this module. The shader
-repeats no value. ``oracle.py`` is the same arithmetic in NumPy float32.
+``numpy.random.default_rng(seed)`` (:func:`ssao_constants`) and uploaded as uniform arrays, as
+are the radius and the bias; the tile size and the Gram-Schmidt threshold are #defines from this
+module. The shader repeats no value. ``oracle.py`` is the same arithmetic in NumPy float32.
 
 Robustness. A depth texel that is not in (0, far] is treated as background: the background's
 0, NaN and infinite texels (which the upload, aobench.methods.api.gl_texture_data, turns into
@@ -88,6 +88,9 @@ class SSAOMethod(GLScreenMethod):
     description = "naive screen-space AO: kernel points around P tested against the depth buffer (Crytek 2007)"
     channels = ("view_depth", "view_normal")
     shader = "ssao.frag.glsl"
+    # Parameters in scene units besides the radius: scaled with the scene by the stress suite's scale
+    # invariance (aobench/stress/runner.py, LENGTH_PARAMS_ATTRIBUTE).
+    length_params = ("bias",)
     params = (
         Param("samples", int, 16, "kernel points per pixel", range=(1, 256)),
         Param(
@@ -99,7 +102,9 @@ class SSAOMethod(GLScreenMethod):
             exclusive_min=True,
             from_definition="radius",
         ),
-        Param("bias", float, 0.025, "depth bias (scene units) an occluder must exceed", range=(0.0, 10.0)),
+        # No upper bound: the bias is a length, so a scene modelled 1000 times larger needs a bias 1000
+        # times larger (the stress suite's scale invariance found the former cap of 10 refusing 25).
+        Param("bias", float, 0.025, "depth bias (scene units) an occluder must exceed", range=(0.0, float("inf"))),
         Param(
             "kernel",
             str,
@@ -120,9 +125,9 @@ class SSAOMethod(GLScreenMethod):
 
     def defines(self, frame, params):
         d = super().defines(frame, params)
-        # The radius is a uniform: a radius sweep reuses one program, and any value the
-        # declaration allows (up to inf) is valid there, where a #define would need a GLSL literal.
-        del d["RADIUS"]
+        # The radius and the bias are uniforms: a sweep of either reuses one program, and any value
+        # the declaration allows (up to inf) is valid there, where a #define would need a GLSL literal.
+        del d["RADIUS"], d["BIAS"]
         d["SSAO_NOISE_TILE"] = NOISE_TILE
         d["SSAO_MIN_TANGENT_LENGTH2"] = MIN_TANGENT_LENGTH2
         return d
@@ -132,6 +137,7 @@ class SSAOMethod(GLScreenMethod):
         # Python floats of float32 values: moderngl stores them back as the same float32.
         return {
             "u_ssao_radius": params["radius"],
+            "u_ssao_bias": params["bias"],
             "u_ssao_kernel": [tuple(p) for p in points.tolist()],
             "u_ssao_noise": [tuple(r) for r in rotations.tolist()],
         }

@@ -1,11 +1,12 @@
 #version 430
 // ssao: naive screen-space AO (Mittring 2007; hemisphere form as in LearnOpenGL's "SSAO").
-// SAMPLES, BIAS, KERNEL, NOISE, RANGE_CHECK, SSAO_NOISE_TILE and SSAO_MIN_TANGENT_LENGTH2 are
-// #defines and the kernel, the noise tile and the radius uniforms, all from methods/ssao/__init__.py.
+// SAMPLES, KERNEL, NOISE, RANGE_CHECK, SSAO_NOISE_TILE and SSAO_MIN_TANGENT_LENGTH2 are #defines and
+// the kernel, the noise tile, the radius and the bias uniforms, all from methods/ssao/__init__.py.
 // methods/ssao/oracle.py mirrors this file line by line; change both together.
 #include "screen_pass.glsl"
 
 uniform float u_ssao_radius;                                  // R, scene units
+uniform float u_ssao_bias;                                    // depth bias, scene units
 uniform vec3 u_ssao_kernel[SAMPLES];                          // points in the unit (hemi)sphere
 uniform vec3 u_ssao_noise[SSAO_NOISE_TILE * SSAO_NOISE_TILE]; // unit vectors in the view xy plane
 
@@ -55,7 +56,7 @@ void main() {
         if (!(all(greaterThanEqual(frag, vec2(0.0))) && all(lessThan(frag, u_resolution)))) continue;
         float z_occluder = texelFetch(u_view_depth, ivec2(frag), 0).r;  // frag >= 0: int() is floor
         if (!ssao_valid_depth(z_occluder)) continue;
-        if (!(z_occluder < s_depth - BIAS)) continue;
+        if (!(z_occluder < s_depth - u_ssao_bias)) continue;
         float weight = 1.0;
 #if RANGE_CHECK
         // smoothstep(0, 1, R / dz) without the division by zero: the ratio is >= 1 (weight 1)

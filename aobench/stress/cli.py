@@ -1,0 +1,99 @@
+"""The ``aobench stress`` verb: ``add_parser(subparsers)`` adds it to aobench's command line.
+
+Exit code 0 when every row is sane (no NaN, inf or out-of-[0, 1] value on a hit pixel, and every
+method ran); 1 when one is not, or on a user error (an unknown method, a bad --out). Rows that are
+sane but miss their error threshold are findings, reported in the table and the stability summary
+(a naive method may legitimately not survive a stressor), not failures of the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from aobench.errors import UserError
+from aobench.stress.stressors import STRESSOR_NAMES
+
+DEFAULT_OUT = Path("results/stress")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "stress",
+        help="run the numerical stability stress suite against every method; table, JSON and stability summary",
+        description="Run every stressor (depth precision, scale and offset, radius extremes, grazing angles, "
+        "degenerate triangles and normals, NaN and infinite texels, resolutions) and the invariance checks against "
+        "every registered method. Exit code 1 when a method outputs NaN, inf or values outside [0, 1] on a hit pixel "
+        "or raises.",
+    )
+    p.add_argument(
+        "--methods",
+        default=None,
+        metavar="NAMES",
+        help="comma-separated method names (default: every registered method)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="leave out the expensive settings (images above 512 x 384, the finest pixel sizes): seconds, not minutes",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help=f"folder for stress.json, stress.csv, stress.md (default {DEFAULT_OUT})",
+    )
+    p.add_argument("--json", action="store_true", help="print the JSON document instead of the summary")
+    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument(
+        "--stressors",
+        default=None,
+        metavar="NAMES",
+        help=f"comma-separated stressors (default: all of {', '.join(STRESSOR_NAMES)})",
+    )
+    p.set_defaults(func=cmd_stress)
+    return p
+
+
+def cmd_stress(args: argparse.Namespace) -> int:
+    from aobench.stress.output import stability_summary, summary_table, write_outputs
+    from aobench.stress.runner import run_stress
+
+    methods = None if args.methods is None else args.methods.split(",")
+    if methods is not None and not any(m.strip() for m in methods):
+        raise UserError("--methods names no method (give comma-separated names, e.g. hbao,ssao)")
+    stressors = None if args.stressors is None else [s.strip() for s in args.stressors.split(",") if s.strip()]
+    if stressors is not None and not stressors:
+        raise UserError(f"--stressors names no stressor (known: {', '.join(STRESSOR_NAMES)})")
+    if args.out.exists() and not args.out.is_dir():
+        raise UserError(f"--out {args.out} exists and is not a folder")
+    tty = sys.stderr.isatty() and not args.json
+
+    def progress(stressor: str) -> None:
+        if tty:
+            print(f"stress: {stressor}", file=sys.stderr, flush=True)
+
+    doc = run_stress(methods, quick=args.quick, plugin_paths=args.plugin_path, stressors=stressors, progress=progress)
+    written = write_outputs(doc, args.out)
+    rows = doc["rows"]
+    insane = [r for r in rows if not r["sane"]]
+    if args.json:
+        print(json.dumps(doc, indent=1, allow_nan=False))
+    else:
+        print(summary_table(stability_summary(doc)))
+        failed = [r for r in rows if not r["passed"]]
+        for r in failed:
+            error = "-" if r["error"] is None else f"{r['error']:.4g}"
+            limit = "-" if r["threshold"] is None else f"{r['threshold']:.4g}"
+            print(
+                f"FAIL {r['stressor']} / {r['setting']} / {r['method']}: error {error} (threshold {limit}) {r['message']}"
+            )
+        print(
+            f"{len(rows)} rows, {len(rows) - len(failed)} passed, {len(insane)} not sane, "
+            f"{doc['wall_s']:.1f} s; wrote {', '.join(str(p) for p in written.values())}"
+        )
+    for plugin in doc["broken_plugins"]:
+        print(f"aobench: warning: broken plugin {plugin}", file=sys.stderr)
+    return 1 if insane else 0
