@@ -413,7 +413,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default=None, choices=("local", "ray"), help="override the file's executor")
     p.add_argument("--address", default=None, help="a Ray cluster to join (with --executor ray)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--no-report", action="store_true", help="do not write report.md and report.html into the run folder")
+    p.add_argument(
+        "--no-report", action="store_true", help="do not write report.md and report.html into the run folder"
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("scene", help="print a scene's objects, triangle counts, bounds and cameras")

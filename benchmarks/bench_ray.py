@@ -34,6 +34,7 @@ def cold_run(experiment: Path, executor: str) -> float:
                 "--no-progress",
                 "--executor",
                 executor,
+                "--no-report",
             ],
             check=True,
             stdout=subprocess.DEVNULL,

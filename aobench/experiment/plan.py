@@ -227,7 +227,8 @@ def make_plan(source: str | Path | dict, out: str | Path | None = None, renderer
         scene_path = (base / entry.path).resolve()
         if not scene_path.is_file():
             raise ConfigError(f"{where}.path: scene file {scene_path} not found")
-        scene = load_scene(scene_path)
+        # cameras and the content hash are all a plan needs; the worker builds the geometry
+        scene = load_scene(scene_path, geometry=False)
         names = entry.cameras or [c.name for c in scene.cameras]
         for j, name in enumerate(names):
             try:

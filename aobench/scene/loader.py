@@ -15,7 +15,7 @@ from pydantic import BaseModel, ValidationError
 from aobench.errors import ConfigError
 from aobench.scene import schema, shapes
 from aobench.scene.camera import Camera
-from aobench.scene.meshio import MeshFileError, read_mesh
+from aobench.scene.meshio import MeshFileError, check_mesh_file, read_mesh
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,14 +244,18 @@ def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np
     return Mesh(name, obj.shape, vertices, faces, normals, dropped, source)
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Load and validate a scene file. Raises :class:`ConfigError` naming file, line and key."""
+def load_scene(path: str | Path, geometry: bool = True) -> Scene:
+    """Load and validate a scene file. Raises :class:`ConfigError` naming file, line and key.
+
+    ``geometry=False`` reads only what names the scene (its cameras and the content hash of the
+    file and its meshes) and leaves ``objects`` empty: enough to plan an experiment, and fast.
+    """
     path = Path(path)
     spec, raw = parse_yaml(path, schema.SceneFile)
-    return build_scene(spec, path, raw)
+    return build_scene(spec, path, raw, geometry)
 
 
-def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"") -> Scene:
+def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geometry: bool = True) -> Scene:
     """Turn a validated scene file into meshes and cameras (also used for scenes made in code)."""
     digest = hashlib.sha256(raw)
     base = path.parent if path else Path.cwd()
@@ -263,10 +267,16 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"") -> 
             mesh_path = (base / obj.path).resolve()
             where = f"{where} ({mesh_path})"
             try:
+                if not geometry:
+                    check_mesh_file(mesh_path)
+                    digest.update(obj.path.encode() + b"\0" + mesh_path.read_bytes())
+                    continue
                 vertices, faces = read_mesh(mesh_path)
             except MeshFileError as exc:
                 raise ConfigError(f"{label}: objects[{i}].path: {exc}") from None
             digest.update(obj.path.encode() + b"\0" + mesh_path.read_bytes())
+        elif not geometry:
+            continue
         else:
             params = obj.model_dump(exclude={"shape", "name", "normals", "transform"})
             vertices, faces = shapes.BUILDERS[obj.shape](**params)

@@ -57,14 +57,20 @@ def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(vertices, dtype=np.float64).reshape(-1, 3), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
 
 
+def check_mesh_file(path: Path) -> None:
+    """MeshFileError unless ``path`` is an existing file of a supported format."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in FORMATS:
+        raise MeshFileError(f"{path}: unsupported mesh format {suffix!r} (supported: {', '.join(sorted(FORMATS))})")
+    if not Path(path).is_file():
+        raise MeshFileError(f"{path}: mesh file not found")
+
+
 def read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Positions (N, 3) float64 and triangles (M, 3) int64 of a mesh file, in the file's own frame."""
     path = Path(path)
+    check_mesh_file(path)
     suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise MeshFileError(f"{path}: unsupported mesh format {suffix!r} (supported: {', '.join(sorted(FORMATS))})")
-    if not path.is_file():
-        raise MeshFileError(f"{path}: mesh file not found")
     if suffix == ".obj":
         return read_obj(path)
     import trimesh

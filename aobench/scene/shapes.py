@@ -12,13 +12,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import trimesh
 
-# trimesh builds z-up primitives; this rotation takes +z to +y.
-_Z_TO_Y = trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0])
+# trimesh is imported where a shape needs it: planning an experiment reads scene files without
+# building their geometry, and importing trimesh costs most of a cached rerun's time.
 
 
-def _arrays(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+def _arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
 
 
@@ -29,16 +28,23 @@ def plane(size: tuple[float, float] = (10.0, 10.0)) -> tuple[np.ndarray, np.ndar
 
 
 def box(size: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
     return _arrays(trimesh.creation.box(extents=size))
 
 
 def sphere(radius: float = 1.0, subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
     return _arrays(trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius))
 
 
 def cylinder(radius: float = 0.5, height: float = 1.0, sections: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
     mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
-    mesh.apply_transform(_Z_TO_Y)
+    # trimesh builds z-up primitives; this rotation takes +z to +y
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))
     return _arrays(mesh)
 
 
@@ -74,6 +80,8 @@ def stairs(
     steps: int = 4, step_height: float = 0.25, step_depth: float = 0.5, width: float = 2.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solid steps: step k is a box from y = 0 to (k + 1) * step_height, rising towards -z."""
+    import trimesh
+
     parts = []
     for k in range(steps):
         h = (k + 1) * step_height
