@@ -25,6 +25,7 @@ from aobench.errors import UserError
 
 NODE_RESOURCE = "aobench_node"
 MAX_RETRIES = 1  # a task whose actor dies is tried once more before it becomes a failure row
+PIPELINE = 2  # tasks handed to an actor at once (run one after another)
 
 
 class _RayWorker:
@@ -79,55 +80,72 @@ class RayExecutor:
         self.actors = [actor.remote(store_root, plugin_paths) for _ in range(max(1, nodes))]
 
     def map(self, items, time_limit_s: float):
-        """Dispatch ``(job, task)`` pairs to the actors; yield ``(job, status, result)`` as each finishes."""
+        """Dispatch ``(job, task)`` pairs to the actors; yield ``(job, status, result)`` as each finishes.
+
+        Each actor gets up to ``PIPELINE`` tasks at once: it still runs them one after another (so
+        timings are not distorted), but the next task is already waiting when one finishes, which
+        hides Ray's round trip. A task's time limit runs from when it reaches the head of its
+        actor's queue.
+        """
         ray = self.ray
         pending = collections.deque(items)
-        free = list(self.actors)
-        inflight: dict[Any, tuple[Any, Any, float]] = {}
-        attempts: dict[int, int] = {}
         task_of = {id(job): task for job, task in pending}
-        while pending or inflight:
-            while free and pending:
-                job, task = pending.popleft()
-                actor = free.pop()
-                inflight[actor.run.remote(task)] = (job, actor, time.monotonic() + time_limit_s)
-            next_deadline = min(deadline for _, _, deadline in inflight.values())
-            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=max(0.0, next_deadline - time.monotonic()))
+        attempts: dict[int, int] = {}
+        queues: list[collections.deque] = [collections.deque() for _ in self.actors]  # [ref, job, deadline]
+
+        def retry_or_fail(job, exc):
+            # the actor died (this task crashed it, or one before it in the queue did) or was
+            # restarting: try once more on the restarted actor, then give up
+            attempts[id(job)] = attempts.get(id(job), 0) + 1
+            if attempts[id(job)] <= MAX_RETRIES:
+                time.sleep(0.5)
+                pending.appendleft((job, task_of[id(job)]))
+                return None
+            return (
+                job,
+                "failed",
+                f"the Ray worker died during the task ({type(exc).__name__}; {attempts[id(job)]} attempts)",
+            )
+
+        while pending or any(queues):
+            now = time.monotonic()
+            for actor, queue in zip(self.actors, queues, strict=True):
+                while len(queue) < PIPELINE and pending:
+                    job, task = pending.popleft()
+                    queue.append([actor.run.remote(task), job, None])
+                if queue and queue[0][2] is None:
+                    queue[0][2] = now + time_limit_s
+            next_deadline = min(q[0][2] for q in queues if q)
+            refs = [entry[0] for q in queues for entry in q]
+            ready, _ = ray.wait(refs, num_returns=1, timeout=max(0.0, next_deadline - time.monotonic()))
             if ready:
-                ref = ready[0]
-                job, actor, _ = inflight.pop(ref)
+                queue = next(q for q in queues if any(entry[0] == ready[0] for entry in q))
+                entry = next(e for e in queue if e[0] == ready[0])
+                queue.remove(entry)
+                if queue and queue[0][2] is None:
+                    queue[0][2] = time.monotonic() + time_limit_s
+                job = entry[1]
                 try:
-                    status, result = ray.get(ref)
+                    status, result = ray.get(entry[0])
                     yield job, ("ok" if status == "ok" else "failed"), result
                 except ray.exceptions.RayError as exc:
-                    # The actor died (this task crashed it) or was restarting (an earlier task
-                    # crashed or timed out): retry once on the restarted actor, then give up.
-                    attempts[id(job)] = attempts.get(id(job), 0) + 1
-                    if attempts[id(job)] <= MAX_RETRIES:
-                        time.sleep(0.5)
-                        pending.appendleft((job, task_of[id(job)]))
-                    else:
-                        yield (
-                            job,
-                            "failed",
-                            (
-                                f"the Ray worker died during the task ({type(exc).__name__}; "
-                                f"{attempts[id(job)]} attempts)"
-                            ),
-                        )
-                free.append(actor)
+                    outcome = retry_or_fail(job, exc)
+                    if outcome:
+                        yield outcome
                 continue
             now = time.monotonic()
-            for ref, (job, actor, deadline) in list(inflight.items()):
-                if deadline <= now:
-                    del inflight[ref]
+            for actor, queue in zip(self.actors, queues, strict=True):
+                if queue and queue[0][2] <= now:
+                    _ref, job, _ = queue.popleft()
                     ray.kill(actor, no_restart=False)  # Ray restarts it; the task is abandoned
+                    for _, waiting, _ in reversed(queue):  # tasks queued behind it never ran
+                        pending.appendleft((waiting, task_of[id(waiting)]))
+                    queue.clear()
                     yield (
                         job,
                         "timeout",
                         f"exceeded the task time limit of {time_limit_s:g} s; the Ray worker was stopped",
                     )
-                    free.append(actor)
 
     def close(self) -> None:
         for actor in self.actors:
