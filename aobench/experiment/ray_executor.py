@@ -34,6 +34,11 @@ class _RayWorker:
     def __init__(self, store_root: str, plugin_paths: list[str]) -> None:
         self.args = (store_root, plugin_paths)
         self.worker = None
+        # Ray sets OMP_NUM_THREADS=1 for an actor that reserves one CPU; this actor is the node's
+        # only aobench worker and runs one task at a time, so let OpenMP code (FLIP) use the node,
+        # as it does under the local executor (measured: the default experiment's task time went
+        # from 1.25x the local executor's to par). Set before any OpenMP runtime starts.
+        os.environ["OMP_NUM_THREADS"] = str(len(os.sched_getaffinity(0)))
 
     def run(self, task: dict) -> tuple[str, Any]:
         from aobench.experiment.worker import Worker, run_safely
@@ -94,8 +99,8 @@ class RayExecutor:
         queues: list[collections.deque] = [collections.deque() for _ in self.actors]  # [ref, job, deadline]
 
         def retry_or_fail(job, exc):
-            # the actor died (this task crashed it, or one before it in the queue did) or was
-            # restarting: try once more on the restarted actor, then give up
+            # the actor died while running this task (it crashed it, or the actor was still
+            # restarting after an earlier crash): try once more on the restarted actor, then give up
             attempts[id(job)] = attempts.get(id(job), 0) + 1
             if attempts[id(job)] <= MAX_RETRIES:
                 time.sleep(0.5)
@@ -121,17 +126,25 @@ class RayExecutor:
             if ready:
                 queue = next(q for q in queues if any(entry[0] == ready[0] for entry in q))
                 entry = next(e for e in queue if e[0] == ready[0])
+                was_running = entry is queue[0]
                 queue.remove(entry)
-                if queue and queue[0][2] is None:
-                    queue[0][2] = time.monotonic() + time_limit_s
                 job = entry[1]
                 try:
                     status, result = ray.get(entry[0])
                     yield job, ("ok" if status == "ok" else "failed"), result
                 except ray.exceptions.RayError as exc:
-                    outcome = retry_or_fail(job, exc)
-                    if outcome:
-                        yield outcome
+                    if was_running:
+                        # the tasks queued behind it never ran: hand them out again, uncounted
+                        for _, waiting, _ in reversed(queue):
+                            pending.appendleft((waiting, task_of[id(waiting)]))
+                        queue.clear()
+                        outcome = retry_or_fail(job, exc)
+                        if outcome:
+                            yield outcome
+                    else:
+                        pending.appendleft((job, task_of[id(job)]))
+                if queue and queue[0][2] is None:
+                    queue[0][2] = time.monotonic() + time_limit_s
                 continue
             now = time.monotonic()
             for actor, queue in zip(self.actors, queues, strict=True):
