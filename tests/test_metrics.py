@@ -11,8 +11,6 @@ import pytest
 from aobench import metrics
 from aobench.metrics import METRIC_COLUMNS, compute_metrics, region_masks
 
-needs_flip = pytest.mark.skipif(not metrics.flip_available(), reason="flip-evaluator is not installed")
-
 
 def _disk_scene(height: int = 48, width: int = 64, seed: int = 0):
     """A smooth reference on a disk of hit pixels, NaN background; stderr 0.01; a depth ramp."""
@@ -290,7 +288,6 @@ def test_ssim_is_lower_for_a_noisier_estimate():
     assert 1.0 > scores[0] > scores[1]
 
 
-@needs_flip
 def test_flip_is_zero_for_identical_images_and_grows_with_the_error():
     _, reference, stderr, mask, depth = _disk_scene()
     # FLIP of an image against itself is 0 (Andersson et al. 2020: the difference is zero everywhere).
