@@ -187,17 +187,13 @@ def test_ssao_accepts_an_infinite_bias(ctx):
     assert np.all(a[frame.gbuffer.mask] == 1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="defect outside aobench/stress: Mitsuba's primary rays miss the mesh along shared edges and "
-    "methods/pathtraced writes NaN on those G-buffer hit pixels (reported; remove this mark once fixed)",
-)
 def test_pathtraced_is_finite_where_its_primary_ray_runs_along_an_edge(ctx):
-    """Found by the property test below (a camera inside the sphere): from the centre of a closed
-    sphere every pixel hits (the G-buffer agrees), but Mitsuba's ray-triangle test is not watertight
-    and 2 of the 9 rays around an icosahedron vertex pass between the triangles there. Reference: the
-    plugin contract (finite in [0, 1] on every hit pixel). The full stress run has the same case
-    (triangles / rays along shared edges)."""
+    """Regression test, found by the property test below (a camera inside the sphere): from the centre
+    of a closed sphere every pixel hits (the G-buffer agrees), but Mitsuba's ray-triangle test is not
+    watertight and 2 of the 9 rays around an icosahedron vertex passed between the triangles, so
+    pathtraced wrote NaN there. Fixed in aobench.reference.integrator.trace_primary: a miss is tried
+    again with the pixel position moved by 1e-3 px. Reference: the plugin contract (finite in [0, 1]
+    on every hit pixel). The full stress run has the same case (triangles / rays along shared edges)."""
     view = inside_sphere()
     g = GBufferRenderer(ctx).render(view.scene, view.camera)
     assert g.mask.all()
@@ -482,14 +478,10 @@ def _render_all(ctx, scene, camera, definition):
 @given(views())
 def test_every_method_is_finite_and_in_range_on_random_views(ctx, view):
     """Issue 7, item 3: over random cameras and scene parameters, every method's output is finite and
-    within [0, 1] on hit pixels (and NaN on background, the method API's convention). pathtraced is
-    left out while the defect pinned by the xfail test above stands: a random camera inside the
-    sphere finds it (about one example in 400 when the draws are not derandomised)."""
+    within [0, 1] on hit pixels (and NaN on background, the method API's convention)."""
     scene, definition = view
     g, out = _render_all(ctx, scene, scene.cameras[0], definition)
     for name, a in out.items():
-        if name == "pathtraced":
-            continue
         hit = a[g.mask]
         assert np.all(np.isfinite(hit)) and hit.min(initial=0.0) >= 0.0 and hit.max(initial=1.0) <= 1.0, name
         assert np.all(np.isnan(a[~g.mask])), name

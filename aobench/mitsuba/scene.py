@@ -86,15 +86,16 @@ def pixel_centre_rays(mi_scene, camera: Camera):
     return pixel_centre_rays_range(mi_scene, camera, 0, camera.width * camera.height)
 
 
-def pixel_centre_rays_range(mi_scene, camera: Camera, first: int, count: int):
-    """Primary rays through the centres of pixels first .. first + count - 1 (row-major from the top-left)."""
+def pixel_centre_rays_range(mi_scene, camera: Camera, first: int, count: int, offset: tuple[float, float] = (0, 0)):
+    """Primary rays through the centres of pixels first .. first + count - 1 (row-major from the top-left),
+    optionally moved by ``offset`` pixels."""
     import drjit as dr
     import mitsuba as mi
 
     w, h = camera.resolution
     idx = dr.arange(mi.UInt32, count) + dr.opaque(mi.UInt32, first)
-    x = mi.Float(idx % w) + 0.5
-    y = mi.Float(idx // w) + 0.5
+    x = mi.Float(idx % w) + (0.5 + offset[0])
+    y = mi.Float(idx // w) + (0.5 + offset[1])
     sensor = mi_scene.sensors()[0]
     ray, _ = sensor.sample_ray(
         time=0.0,

@@ -31,6 +31,7 @@ DEFAULT_TARGET_STDERR = 0.002
 DEFAULT_MAX_SPP = 16384
 DEFAULT_SPP_PER_PASS = 8
 DEFAULT_MIN_PASSES = 16
+NUDGE_PX = (1e-3, 7e-4)  # pixels: far below any AO variation, far above a ray's rounding
 DEFAULT_RAY_BUDGET = 1 << 22  # rays per batch: about 200 MB of ray data in the llvm variant
 
 
@@ -85,6 +86,16 @@ def trace_primary(mi_scene, camera: Camera, ray_budget: int = DEFAULT_RAY_BUDGET
         first, count = y0 * w, min(rows, h - y0) * w
         ray = pixel_centre_rays_range(mi_scene, camera, first, count)
         si = mi_scene.ray_intersect(ray)
+        # Mitsuba's ray-triangle test is not watertight: a ray through a shared vertex or along a
+        # shared edge can pass between the triangles (the stress suite: 2 of 9 rays around an
+        # icosphere vertex, seen from the sphere's centre, where the G-buffer has a hit). A miss is
+        # tried once more with the pixel position moved by NUDGE_PX; true background misses again.
+        nudged = pixel_centre_rays_range(mi_scene, camera, first, count, offset=NUDGE_PX)
+        missed = ~si.is_valid()
+        si_nudged = mi_scene.ray_intersect(nudged, active=missed)
+        retry = missed & si_nudged.is_valid()
+        si = dr.select(retry, si_nudged, si)
+        ray = dr.select(retry, nudged, ray)
         ng, ns = facing_normals(si, ray)
         hit = dr.compress(si.is_valid())
         if dr.width(hit) == 0:
