@@ -395,3 +395,20 @@ def test_the_pathtraced_method_converges_to_the_reference(ctx, scene_dir):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         frame.release()
+
+
+@pytest.mark.parametrize("size", [1e5, 1e6, 1e8])
+def test_a_huge_open_floor_reads_one(size):
+    """Closed form: an open plane reads A = 1. Regression test for the stress suite's huge-triangle
+    case: Embree intersects in float32 relative to the corners, so on a two-triangle floor of 1e5
+    units or more the AO rays hit the floor they start from (error 0.2 to 0.6 before huge triangles
+    were cut to the far plane plus R around the camera, aobench.mitsuba.scene._clip_to_reach)."""
+    scene = scene_from_dict(
+        {
+            "objects": [{"shape": "plane", "size": [size, size]}],
+            "cameras": [{"name": "c", "eye": [0.3, 2, 3], "target": [0, 0, 0], "resolution": [32, 24], "far": 50}],
+        }
+    )
+    r = trace_reference(scene, scene.camera(), AODefinition(1.0, "linear", "cosine"), max_spp=64)
+    assert r.mask.any()
+    assert np.all(r.accessibility[r.mask] == 1.0)

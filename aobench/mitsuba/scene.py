@@ -40,35 +40,77 @@ def sensor_dict(camera: Camera) -> dict[str, Any]:
     }
 
 
-def _mesh(obj, camera: Camera, bsdf=None):
+CLIP_TRIGGER = 64.0
+"""A triangle is cut to the reach box only if a corner lies beyond this many reaches from the camera."""
+
+
+def _clip_to_reach(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, reach: float):
+    """Huge triangles cut to the cube |x|, |y|, |z| <= reach around the camera, in float64.
+
+    Embree intersects in float32 relative to the triangle's corners: on a floor of 1e5 units seen
+    from 5 units away the hit points and the AO rays' self-intersection tests lose all precision
+    (the stress suite: pathtraced error 0.2 to 0.6 on floors of 1e5 to 1e8). Nothing beyond the reach
+    (far plane plus AO radius) can be seen or reached by an AO ray, so the cut changes no result.
+    Returns a triangle soup (vertices, faces, normals) when something was cut, else the input.
+    """
+    from aobench.gbuffer.raster import _clip_polygon
+
+    corners = vertices[faces]
+    huge = (np.abs(corners) > CLIP_TRIGGER * reach).any(axis=(1, 2))
+    if not huge.any():
+        return vertices, faces, normals
+    planes = np.array(
+        [[-1, 0, 0, reach], [1, 0, 0, reach], [0, -1, 0, reach], [0, 1, 0, reach], [0, 0, -1, reach], [0, 0, 1, reach]],
+        dtype=np.float64,
+    )
+    corner_normals = normals[faces] if normals is not None else np.zeros_like(corners)
+    tris, tri_normals = [corners[~huge]], [corner_normals[~huge]]
+    for i in np.flatnonzero(huge):
+        pts, att = _clip_polygon(list(corners[i]), list(corner_normals[i]), planes)
+        for k in range(1, len(pts) - 1):
+            tris.append(np.array([[pts[0], pts[k], pts[k + 1]]]))
+            tri_normals.append(np.array([[att[0], att[k], att[k + 1]]]))
+    soup = np.concatenate(tris).reshape(-1, 3)
+    soup_normals = np.concatenate(tri_normals).reshape(-1, 3) if normals is not None else None
+    if soup_normals is not None:
+        soup_normals /= np.maximum(np.linalg.norm(soup_normals, axis=1, keepdims=True), 1e-30)
+    return soup, np.arange(len(soup), dtype=np.int64).reshape(-1, 3), soup_normals
+
+
+def _mesh(obj, camera: Camera, bsdf=None, reach: float | None = None):
     import mitsuba as mi
 
-    vertices = camera.to_view(obj.vertices).astype(np.float32)
+    vertices = camera.to_view(obj.vertices)
+    normals = camera.directions_to_view(obj.vertex_normals) if obj.vertex_normals is not None else None
+    vertices, faces, normals = _clip_to_reach(vertices, obj.faces, normals, reach or camera.far)
     props = mi.Properties()
     if bsdf is not None:
         props["bsdf"] = bsdf
     mesh = mi.Mesh(
         obj.name,
         vertex_count=len(vertices),
-        face_count=len(obj.faces),
-        has_vertex_normals=obj.vertex_normals is not None,
+        face_count=len(faces),
+        has_vertex_normals=normals is not None,
         has_vertex_texcoords=False,
         props=props,
     )
     params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float(vertices.ravel())
-    params["faces"] = mi.UInt32(obj.faces.astype(np.uint32).ravel())
-    if obj.vertex_normals is not None:
-        params["vertex_normals"] = mi.Float(camera.directions_to_view(obj.vertex_normals).astype(np.float32).ravel())
+    params["vertex_positions"] = mi.Float(vertices.astype(np.float32).ravel())
+    params["faces"] = mi.UInt32(faces.astype(np.uint32).ravel())
+    if normals is not None:
+        params["vertex_normals"] = mi.Float(normals.astype(np.float32).ravel())
     params.update()
     return mesh
 
 
-def mitsuba_scene(scene: Scene, camera: Camera, bsdf: dict | None = None, extra: dict | None = None):
+def mitsuba_scene(
+    scene: Scene, camera: Camera, bsdf: dict | None = None, extra: dict | None = None, radius: float = 0.0
+):
     """The scene in Mitsuba, in ``camera``'s view space, with the matched sensor.
 
     ``bsdf`` (a plugin dict) is given to every mesh; ``extra`` adds entries (an emitter,
-    an integrator) to the scene dict.
+    an integrator) to the scene dict. ``radius`` is the AO radius the scene will be traced with:
+    huge triangles are cut to the camera's far plane plus it (_clip_to_reach).
     """
     select_mitsuba_variant()
     import mitsuba as mi
@@ -76,7 +118,7 @@ def mitsuba_scene(scene: Scene, camera: Camera, bsdf: dict | None = None, extra:
     bsdf_obj = mi.load_dict(bsdf) if bsdf is not None else None
     d: dict[str, Any] = {"type": "scene", "sensor": sensor_dict(camera)}
     for i, obj in enumerate(scene.objects):
-        d[f"mesh{i}_{obj.name}"] = _mesh(obj, camera, bsdf_obj)
+        d[f"mesh{i}_{obj.name}"] = _mesh(obj, camera, bsdf_obj, camera.far + radius)
     d.update(extra or {})
     return mi.load_dict(d)
 

@@ -204,7 +204,7 @@ def trace_reference(
         raise ValueError(f"spp_per_pass must be an integer >= 1, got {spp_per_pass!r}")
     variant = select_mitsuba_variant()
     t0 = time.perf_counter()
-    mi_scene = mi_scene if mi_scene is not None else mitsuba_scene(scene, camera)
+    mi_scene = mi_scene if mi_scene is not None else mitsuba_scene(scene, camera, radius=definition.radius)
     hits = trace_primary(mi_scene, camera, ray_budget)
     w, h = camera.resolution
     if hits.count == 0:

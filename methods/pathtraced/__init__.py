@@ -56,9 +56,9 @@ class PathTracedAO(Method):
         from aobench.mitsuba import mitsuba_scene
         from aobench.reference.integrator import trace_primary
 
-        key = (frame.scene.content_hash, frame.camera)
+        key = (frame.scene.content_hash, frame.camera, frame.definition.radius)
         if self._primary is None or self._primary[0] != key:
-            mi_scene = mitsuba_scene(frame.scene, frame.camera)
+            mi_scene = mitsuba_scene(frame.scene, frame.camera, radius=frame.definition.radius)
             self._primary = (key, mi_scene, trace_primary(mi_scene, frame.camera))
         return self._primary[1], self._primary[2]
 
