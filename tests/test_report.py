@@ -31,6 +31,7 @@ from aobench.report import load_run, report_run, write_comparison, write_report
 from aobench.report.cli import main
 from aobench.report.images import ALBEDO_SRGB, composite_srgb, delta_e_2000, signed_error
 from aobench.report.tables import Column, Table, latex_escape
+from tests.test_runner import _experiment as runner_experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -67,28 +68,15 @@ HBAO = {
 
 
 def _experiment(tmp: Path, **overrides) -> dict:
-    """A tiny experiment (tests/test_runner.py's views), with seeds for the sweep spread, three path
-    tracer sample counts for its curve, and a method that raises."""
-    spec = {
-        "name": "tiny",
-        "scenes": [
-            {"path": str(ROOT / "scenes" / "groove.yaml"), "resolution": [40, 30]},
-            {"path": str(ROOT / "scenes" / "sphere_on_plane.yaml"), "cameras": ["main"], "resolution": [32, 24]},
-        ],
-        "ao": {"radius": 1.0, "falloff": "linear", "weighting": "uniform"},
-        "reference": {"target_stderr": 0.01, "max_spp": 256},
-        "methods": [
-            HBAO,
-            {"name": "ssao", "params": {"samples": [4, 8], "noise": ["none", "4x4"]}},
-            {"name": "pathtraced", "params": {"spp": [1, 4, 16]}},
-            {"name": "broken", "params": {"mode": "raise"}},
-        ],
-        "timing": {"warmup": 1, "repeats": 2, "time_limit_s": 120},
-        "plugin_paths": [str(tmp / "plugins")],
-        "output": str(tmp / "out"),
-    }
-    spec.update(overrides)
-    return spec
+    """tests/test_runner.py's tiny experiment, with seeds for the sweep spread, three path tracer
+    sample counts for its curve, and a method that raises."""
+    methods = [
+        HBAO,
+        {"name": "ssao", "params": {"samples": [4, 8], "noise": ["none", "4x4"]}},
+        {"name": "pathtraced", "params": {"spp": [1, 4, 16]}},
+        {"name": "broken", "params": {"mode": "raise"}},
+    ]
+    return runner_experiment(tmp, **{"methods": methods, "plugin_paths": [str(tmp / "plugins")], **overrides})
 
 
 @pytest.fixture(scope="module")

@@ -314,42 +314,33 @@ def triangles(quick: bool) -> list[Case]:
     return cases
 
 
-def normals(quick: bool) -> list[Case]:
+def _corruption_cases(stressor: str, kinds, corrupt) -> list[Case]:
+    """A clean sphere-on-floor view and one case per kind of corrupt G-buffer texel, scored
+    against the clean output (GL methods only: Mitsuba methods trace the geometry)."""
     base = sphere_on_plane()
-    cases = [Case("normals", "clean", base, backends=("gl",))]
-    for kind in inputs.NORMAL_CORRUPTIONS:
+    cases = [Case(stressor, "clean", base, backends=("gl",))]
+    for kind in kinds:
         cases.append(
             Case(
-                "normals",
+                stressor,
                 kind,
                 base,
                 truth=UNSTRESSED,
                 unstressed="clean",
                 threshold=CORRUPTION_TOLERANCE,
-                gbuffer_input=_corrupt(inputs.corrupt_normals, kind),
+                gbuffer_input=_corrupt(corrupt, kind),
                 backends=("gl",),
             )
         )
     return cases
+
+
+def normals(quick: bool) -> list[Case]:
+    return _corruption_cases("normals", inputs.NORMAL_CORRUPTIONS, inputs.corrupt_normals)
 
 
 def depth_texels(quick: bool) -> list[Case]:
-    base = sphere_on_plane()
-    cases = [Case("depth_texels", "clean", base, backends=("gl",))]
-    for kind in inputs.DEPTH_CORRUPTIONS:
-        cases.append(
-            Case(
-                "depth_texels",
-                kind,
-                base,
-                truth=UNSTRESSED,
-                unstressed="clean",
-                threshold=CORRUPTION_TOLERANCE,
-                gbuffer_input=_corrupt(inputs.corrupt_depth, kind),
-                backends=("gl",),
-            )
-        )
-    return cases
+    return _corruption_cases("depth_texels", inputs.DEPTH_CORRUPTIONS, inputs.corrupt_depth)
 
 
 def _corrupt(fn, kind: str) -> GBufferInput:
