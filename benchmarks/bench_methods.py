@@ -10,7 +10,13 @@ addresses (with the address arithmetic and the control flow that choose them), w
 does today. GL passes are timed with the wall clock around ctx.finish() (GL timer queries do not
 measure draws on llvmpipe), first call discarded; the figure is the median of the repeats, with the IQR.
 
-Run with `make bench` or `python benchmarks/bench_methods.py [--repeats N]`.
+A method's ratio to its floor is taken pair by pair: each repeat times the method and its floor back to
+back (in alternating order, so neither always runs first), and the ratio reported is the median of the
+per-pair ratios with its 95% bootstrap interval (aobench.timing.median_ci), beside the ratio of the two
+minima; the load average is read before and after each setting. A ratio of medians taken over a whole
+run, as before, moved by 1.4x when the machine's load changed between the method's and the floor's runs.
+
+Run with `make bench` or `python benchmarks/bench_methods.py [--repeats N] [--pairs N] [--methods a,b]`.
 """
 
 from __future__ import annotations
@@ -70,6 +76,42 @@ def time_interleaved(entries: list, frame, repeats: int) -> list[dict]:
         for p in passes:
             p.release()
     return [_stats(t) for t in times]
+
+
+def time_pairs(method, floor, frame, params, pairs: int) -> dict:
+    """``method`` and its ``floor`` at ``params``, timed back to back ``pairs`` times (the order
+    alternating), first calls discarded: each pass's times, the per-pair ratios' median with its 95%
+    bootstrap interval, the ratio of the minima, and the load average before and after."""
+    from aobench.timing import load_average, median_ci
+
+    load_before = load_average()
+    passes = [m.prepare(frame, m.resolve(params, frame.definition)) for m in (method, floor)]
+    times: list[list[float]] = [[], []]
+    try:
+        for p in passes:
+            p.execute()
+            p.finish()
+        for k in range(pairs):
+            for i in (0, 1) if k % 2 == 0 else (1, 0):
+                t0 = time.perf_counter()
+                passes[i].execute()
+                passes[i].finish()
+                times[i].append((time.perf_counter() - t0) * 1e3)
+    finally:
+        for p in passes:
+            p.release()
+    ratios = [m / f for m, f in zip(*times, strict=True)]
+    lo, hi = median_ci(ratios)
+    return {
+        "method": _stats(times[0]),
+        "floor": _stats(times[1]),
+        "ratio_median": statistics.median(ratios),
+        "ratio_ci": [lo, hi],
+        "ratio_of_minima": min(times[0]) / min(times[1]),
+        "ratios": ratios,
+        "load_before": load_before,
+        "load_after": load_average(),
+    }
 
 
 # Per method, two sample settings, each timed against its own fetch-only floor.
@@ -137,27 +179,10 @@ def fetch_only(cls):
     return FetchOnly()
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=15)
-    parser.add_argument("--oracle-repeats", type=int, default=3)
-    parser.add_argument("--json", type=Path)
-    args = parser.parse_args()
-
+def headline_rows(reg, frame, cam, definition, args) -> dict:
+    """HBAO 8 x 8, SSAO 16, HBAO's fetch-only floor and HBAO's NumPy oracle, each timed alone."""
     from aobench_methods.hbao.oracle import hbao_oracle
 
-    from aobench.definition import AODefinition
-    from aobench.methods import discover
-    from aobench.methods.api import make_frame
-    from aobench.runtime import create_gl_context, gl_renderer
-    from aobench.scene import load_scene
-
-    ctx = create_gl_context()
-    scene = load_scene(ROOT / "scenes" / "sphere_on_plane.yaml")
-    cam = dataclasses.replace(scene.camera(), resolution=(1024, 768))
-    definition = AODefinition(1.0, "linear", "uniform")
-    frame = make_frame(scene, cam, definition, ("view_depth", "view_normal"), ctx)
-    reg = discover(entry_points=False)
     hbao = reg.get("hbao")
     rows = {}
     hbao_params = {"directions": 8, "steps": 8}
@@ -173,13 +198,7 @@ def main() -> int:
         hbao_oracle(frame.gbuffer, cam, full)
         times.append((time.perf_counter() - t0) * 1e3)
     rows["hbao 8x8 NumPy oracle"] = _stats(times)
-    frame.release()
 
-    renderer = gl_renderer(ctx)
-    print(
-        f"{cam.width}x{cam.height} sphere_on_plane, {renderer}, clock: wall around ctx.finish(), first call discarded"
-    )
-    print(f"G-buffer (depth + normals): {frame.gbuffer.time_ms:.1f} ms (one render)")
     print(f"{'pass':<32}{'median ms':>11}{'IQR ms':>9}{'min ms':>9}{'runs':>6}")
     for name, r in rows.items():
         print(f"{name:<32}{r['median_ms']:>11.1f}{r['iqr_ms']:>9.1f}{r['min_ms']:>9.1f}{r['runs']:>6}")
@@ -190,24 +209,64 @@ def main() -> int:
     print(f"NumPy oracle / HBAO: {oracle / h:.1f}x (target >= 8)")
     print(f"HBAO 8x8 median: {h:.1f} ms (target <= 150 ms)")
     print()
-    print(f"each method against its own fetch-only floor (interleaved, {args.repeats} repeats)")
-    print(f"{'method':<14}{'setting':<34}{'method ms':>11}{'floor ms':>10}{'ratio':>7}  target")
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--pairs", type=int, default=25, help="method/floor pairs per setting")
+    parser.add_argument("--methods", help="comma-separated methods of the floor table (default: all)")
+    parser.add_argument("--floors-only", action="store_true", help="only the floor table")
+    parser.add_argument("--oracle-repeats", type=int, default=3)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+
+    from aobench.definition import AODefinition
+    from aobench.methods import discover
+    from aobench.methods.api import make_frame
+    from aobench.runtime import create_gl_context, gl_renderer
+    from aobench.scene import load_scene
+
+    ctx = create_gl_context()
+    scene = load_scene(ROOT / "scenes" / "sphere_on_plane.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(1024, 768))
+    definition = AODefinition(1.0, "linear", "uniform")
+    frame = make_frame(scene, cam, definition, ("view_depth", "view_normal"), ctx)
+    reg = discover(entry_points=False)
+    renderer = gl_renderer(ctx)
+    print(
+        f"{cam.width}x{cam.height} sphere_on_plane, {renderer}, clock: wall around ctx.finish(), first call discarded"
+    )
+    print(f"G-buffer (depth + normals): {frame.gbuffer.time_ms:.1f} ms (one render)")
+    rows = {} if args.floors_only else headline_rows(reg, frame, cam, definition, args)
+    print(
+        f"each method against its own fetch-only floor ({args.pairs} interleaved pairs; ratio: median of the"
+        " per-pair ratios [95% bootstrap interval], and min(method) / min(floor))"
+    )
+    print(
+        f"{'method':<10}{'setting':<30}{'method ms':>10}{'floor ms':>9}{'ratio':>7}{'95% interval':>15}"
+        f"{'min ratio':>10}{'load':>11}  target"
+    )
     floors = {}
+    wanted = set(args.methods.split(",")) if args.methods else None
     for name, cases in FLOOR_CASES.items():
-        if name not in reg.methods:
+        if name not in reg.methods or (wanted is not None and name not in wanted):
             continue
         cls = reg.get(name)
         for params in cases:
-            method_stats, floor_stats = time_interleaved([(cls(), params), (fetch_only(cls), params)], frame, args.repeats)
-            ratio = method_stats["median_ms"] / floor_stats["median_ms"]
+            r = time_pairs(cls(), fetch_only(cls), frame, params, args.pairs)
             target = TARGETS.get((name, json.dumps(params)))
-            floors[f"{name} {json.dumps(params)}"] = {"method": method_stats, "floor": floor_stats, "ratio": ratio}
+            floors[f"{name} {json.dumps(params)}"] = r
+            interval = f"[{r['ratio_ci'][0]:.2f}, {r['ratio_ci'][1]:.2f}]"
+            load = f"{r['load_before']:.1f}-{r['load_after']:.1f}"
             print(
-                f"{name:<14}{json.dumps(params):<34}{method_stats['median_ms']:>11.1f}"
-                f"{floor_stats['median_ms']:>10.1f}{ratio:>7.2f}  {'<= ' + str(target) if target else ''}"
+                f"{name:<10}{json.dumps(params):<30}{r['method']['median_ms']:>10.1f}"
+                f"{r['floor']['median_ms']:>9.1f}{r['ratio_median']:>7.2f}{interval:>15}"
+                f"{r['ratio_of_minima']:>10.2f}{load:>11}  {'<= ' + str(target) if target else ''}"
             )
     print()
-    posts = post_pass_times(reg, frame, args.repeats)
+    posts = {} if args.floors_only else post_pass_times(reg, frame, args.repeats)
     frame.release()
     if args.json:
         args.json.write_text(
