@@ -12,7 +12,8 @@
 4. The height-field reference (aobench/reference/heightfield.py) against the Mitsuba reference:
    AO rays per second of one pass at 512 x 384 on sphere_on_plane, R = 1, linear, uniform, with
    and without its min-depth chain, the passes timed alternately in the same process (median of
-   repeats, order reversed every round), with ``uptime`` before and after (``--only-heightfield``).
+   repeats, order reversed every round; each round's figures and 1-minute load printed), with
+   ``uptime`` before and after (``--only-heightfield``).
 
 Run with `make bench` or `python benchmarks/bench_reference.py [--quick]`.
 """
@@ -23,6 +24,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import statistics
 import subprocess
 import sys
@@ -128,7 +130,6 @@ print(json.dumps(time_to_target()))
 
 def time_to_target_in(tree: Path) -> dict:
     """time_to_target() (this file's, on this checkout's scene) in a fresh process importing aobench from ``tree``."""
-    import os
 
     env = {**os.environ, "PYTHONPATH": str(tree)}
     r = subprocess.run(
@@ -211,6 +212,7 @@ def heightfield_against_mitsuba(repeats: int) -> dict:
     }
     times = {k: [] for k in runs}
     rays = {}
+    loads = []
     for fn in runs.values():
         fn()  # warm-up: JIT compilation
     for i in range(repeats):
@@ -219,11 +221,19 @@ def heightfield_against_mitsuba(repeats: int) -> dict:
             t0 = time.perf_counter()
             rays[name] = fn()[1]
             times[name].append(time.perf_counter() - t0)
+        loads.append(os.getloadavg()[0])
+        print(
+            f"  round {i + 1}: "
+            + ", ".join(f"{k} {rays[k] / times[k][-1] / 1e6:.2f}" for k in runs)
+            + f" Mrays/s (load {loads[-1]:.2f})",
+            flush=True,
+        )
     rate = {k: rays[k] / statistics.median(v) / 1e6 for k, v in times.items()}
     return {
         "resolution": "512x384",
         "levels": chain.levels,
         "rays": rays,
+        "load_1min": loads,
         "mitsuba_mrays_s": rate["mitsuba"],
         "heightfield_mrays_s": rate["heightfield"],
         "heightfield_no_chain_mrays_s": rate["heightfield_no_chain"],
@@ -247,7 +257,8 @@ def print_heightfield(repeats: int) -> dict:
         f"\nheight-field reference against Mitsuba, sphere_on_plane {hf['resolution']}, R = 1, one 8-spp pass "
         f"(median of {repeats}, interleaved): height field {hf['heightfield_mrays_s']:.2f} Mrays/s "
         f"({hf['levels']} levels of the depth chain; {hf['heightfield_no_chain_mrays_s']:.2f} quad by quad), "
-        f"Mitsuba {hf['mitsuba_mrays_s']:.2f} Mrays/s: ratio {hf['speedup']:.2f}x"
+        f"Mitsuba {hf['mitsuba_mrays_s']:.2f} Mrays/s: ratio {hf['speedup']:.2f}x "
+        f"(1-minute load {min(hf['load_1min']):.2f} to {max(hf['load_1min']):.2f})"
     )
     return hf
 
