@@ -78,7 +78,7 @@ def time_interleaved(entries: list, frame, repeats: int) -> list[dict]:
     return [_stats(t) for t in times]
 
 
-def time_pairs(method, floor, frame, params, pairs: int) -> dict:
+def time_pairs(method, floor, frame, params, pairs: int, clock=time.perf_counter) -> dict:
     """``method`` and its ``floor`` at ``params``, timed back to back ``pairs`` times (the order
     alternating), first calls discarded: each pass's times, the per-pair ratios' median with its 95%
     bootstrap interval, the ratio of the minima, and the load average before and after."""
@@ -93,10 +93,10 @@ def time_pairs(method, floor, frame, params, pairs: int) -> dict:
             p.finish()
         for k in range(pairs):
             for i in (0, 1) if k % 2 == 0 else (1, 0):
-                t0 = time.perf_counter()
+                t0 = clock()
                 passes[i].execute()
                 passes[i].finish()
-                times[i].append((time.perf_counter() - t0) * 1e3)
+                times[i].append((clock() - t0) * 1e3)
     finally:
         for p in passes:
             p.release()

@@ -8,6 +8,7 @@
 #include "pcg3d.glsl"
 #include "jitter.glsl"
 #include "horizon_slice.glsl"
+#include "march.glsl"
 
 // The fade of a sample at distance r < R: 1 up to (1 - FALLOFF_RANGE) R, then linearly to 0 at R;
 // FALLOFF_RANGE = 0 is the hard cut at R of the AO definition with no falloff.
@@ -22,25 +23,33 @@ float gtao_fade(float r) {
 // pulls the horizon down by the fraction THICKNESS of the gap, so an occluder with open space
 // behind it (its far samples lower again) hides less than a solid height field would; 0 keeps
 // the plain maximum.
-float gtao_horizon_cos(vec2 step_vec, vec3 p, vec3 v) {
+// The pixel is p = z * ray0; the step's sample rays change by ray_step per step. Samples are taken
+// in the slice's frame (aobench/glsl/march.glsl), where v = -ray0 / |ray0| and
+// d.v = ((1 + c^2) d.z - a0 d_along) / |ray0|: a multiply and a multiply-add per sample.
+float gtao_horizon_cos(vec2 step_vec, float z, vec3 ray0, vec2 ray_step) {
     float horizon = -1.0;
+    AobMarchFrame frame = aob_march_frame(ray0.xy, ray_step);
+    float inv_ray_len = inversesqrt(dot(ray0, ray0));
+    float v_z = frame.cross_scale * inv_ray_len, v_along = frame.a0 * inv_ray_len;
     ivec2 size = ivec2(u_resolution);
-    bool marching = true;
+    float steps_inside = aob_steps_on_screen(ivec2(gl_FragCoord.xy), step_vec, size);
     for (int j = 1; j <= STEPS; ++j) {
-        vec2 pos = gl_FragCoord.xy + step_vec * float(j);
-        ivec2 texel = ivec2(floor(pos));
+        ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j)));
         // Branch-light, as HBAO's march: every step is fetched and decided by selects (a uniform
         // trip count is what a SIMD rasterizer such as llvmpipe runs fastest). Samples that leave
         // the screen end the march: nothing is known beyond the border.
-        marching = marching && all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+        bool marching = float(j) <= steps_inside;
         float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
-        vec3 d = aob_view_position(pos, zs) - p;
-        float r2 = dot(d, d);
+        float dz = z - zs;  // d.z
+        float d_along = aob_march_along(frame, z, zs, float(j));
+        float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
         float inv_r = inversesqrt(r2);
         float r = r2 * inv_r;
-        // only occluders within R count; a select never reads the NaN of inv_r at r = 0
-        bool counts = marching && !aob_depth_is_background(zs) && r2 > 0.0 && r < float(RADIUS);
-        float c = mix(-1.0, dot(d, v) * inv_r, gtao_fade(r));
+        // Only occluders within R count. zs > 0 is the whole background test: an infinite or NaN
+        // depth makes r infinite or NaN, as r2 = 0 does (0 * inf), and either fails r < R, so a
+        // select never reads the NaN of inv_r.
+        bool counts = marching && zs > 0.0 && r < float(RADIUS);
+        float c = mix(-1.0, (v_z * dz - v_along * d_along) * inv_r, gtao_fade(r));
         float raised = c > horizon ? c : mix(horizon, c, float(THICKNESS));
         horizon = counts ? raised : horizon;
     }
@@ -67,6 +76,8 @@ void main() {
     vec3 p = aob_view_position(vec2(px) + 0.5, z);
     vec3 n = aob_safe_normal(texelFetch(u_view_normal, px, 0).xyz);
     vec3 v = normalize(-p);
+    vec3 ray0 = aob_view_ray(gl_FragCoord.xy);
+    vec2 ray_per_px = aob_view_ray_per_px();
     // The radius projected to pixels at this depth (R_px = R * focal_px / z, as HBAO), clamped.
     float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
     float step_px = radius_px / float(STEPS);
@@ -79,7 +90,9 @@ void main() {
         AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, n);
         // horizon angles on either side, clamped to the normal's hemisphere [gamma - pi/2, gamma + pi/2],
         // with their cosines and sines: a clamped side's are those of gamma +- pi/2
-        float c_pos = gtao_horizon_cos(s.step_vec, p, v), c_neg = gtao_horizon_cos(-s.step_vec, p, v);
+        vec2 ray_step = s.step_vec * ray_per_px;
+        float c_pos = gtao_horizon_cos(s.step_vec, z, ray0, ray_step);
+        float c_neg = gtao_horizon_cos(-s.step_vec, z, ray0, -ray_step);
         float a_pos = aob_acos(c_pos), a_neg = aob_acos(c_neg);
         bool clamp_pos = a_pos > s.gamma + AOB_HALF_PI, clamp_neg = -a_neg < s.gamma - AOB_HALF_PI;
         float h_pos = clamp_pos ? s.gamma + AOB_HALF_PI : a_pos;

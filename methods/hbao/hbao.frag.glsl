@@ -6,6 +6,7 @@
 #include "screen_pass.glsl"
 #include "pcg3d.glsl"
 #include "jitter.glsl"
+#include "march.glsl"
 
 const float HBAO_TWO_PI = 6.28318530717958647692;
 const float HBAO_COS_BIAS = cos(float(TANGENT_BIAS));
@@ -47,6 +48,8 @@ void main() {
         return;
     }
     vec3 p = aob_view_position(vec2(px) + 0.5, z);
+    vec3 ray0 = aob_view_ray(gl_FragCoord.xy);
+    vec2 ray_per_px = aob_view_ray_per_px();
     vec3 n = texelFetch(u_view_normal, px, 0).xyz;
     float n2 = dot(n, n);
     // a zero-length or non-finite normal falls back to facing the viewer
@@ -69,16 +72,23 @@ void main() {
         // step by [0.5, 1.5) before snapping, which keeps the samples on that line.
         vec2 step_vec = floor(dir * (step_px * (0.5 + jitter.y)) + 0.5);
         if (step_vec == vec2(0.0)) step_vec = floor(dir + 0.5);
-        vec2 march = normalize(step_vec);
+        // the slice's normal below is scaled by |step_vec|, which the tangent's sine and cosine
+        // (ratios of its components) do not see: no normalize
+        vec2 march = step_vec;
+        vec2 ray_step = step_vec * ray_per_px;
+        float steps_inside = aob_steps_on_screen(px, step_vec, size);
 #else
         vec2 march = dir;
+        vec2 ray_step = dir * (step_px * ray_per_px);
 #endif
+        // the samples' offsets from p in the slice's frame (aobench/glsl/march.glsl)
+        AobMarchFrame frame = aob_march_frame(ray0.xy, ray_step);
         // Tangent in the slice: t = n x s, s the normal of the slice plane. The seed report's
         // s = (sin theta, -cos theta, 0) is the slice of an orthographic camera; the samples of a
         // perspective camera lie in the plane through the eye spanned by p and (march, 0), whose
         // normal is p x (march, 0) / -p.z = (sin, -cos, (p.x sin - p.y cos) / z) of the march angle.
 #if TANGENT == TANGENT_PERSPECTIVE
-        vec3 slice_normal = vec3(march.y, -march.x, (p.x * march.y - p.y * march.x) / z);
+        vec3 slice_normal = vec3(march.y, -march.x, ray0.x * march.y - ray0.y * march.x);  // p.xy / z = ray0.xy
 #else
         vec3 slice_normal = vec3(march.y, -march.x, 0.0);
 #endif
@@ -92,29 +102,32 @@ void main() {
         float horizon_weight = 0.0;
         bool marching = true;
         for (int j = 0; j < STEPS; ++j) {
-#if SNAP_TEXELS
-            vec2 pos = gl_FragCoord.xy + step_vec * float(j + 1);
-#else
-            // samples on the exact line, depth from the texel they fall in: the mismatch that
-            // snapping removes (the paper's argument for it)
-            vec2 pos = gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y));
-#endif
-            ivec2 texel = ivec2(floor(pos));
             // Branch-light: every step is fetched and decided by masks and selects, so the loop has
             // no data-dependent exit (a uniform trip count is what a SIMD rasterizer such as
             // llvmpipe runs fastest). Samples that leave the screen end the march (nothing is
             // known beyond the border): `marching` stays false from there on.
+#if SNAP_TEXELS
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
+            marching = float(j + 1) <= steps_inside;
+            float t = float(j + 1);
+#else
+            // samples on the exact line, depth from the texel they fall in: the mismatch that
+            // snapping removes (the paper's argument for it)
+            float t = float(j) + 0.5 + jitter.y;
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * t)));
             marching = marching && all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+#endif
             float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
-            vec3 d = aob_view_position(pos, zs) - p;
-            float r2 = dot(d, d);
+            float dz = z - zs;  // d.z
+            float d_along = aob_march_along(frame, z, zs, t);
+            float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
             float inv_r = inversesqrt(r2);
             float r = r2 * inv_r;
-            float s = d.z * inv_r;
-            // background is skipped and only occluders within R count; a select never reads the
-            // NaN of s at r = 0
-            bool rises = marching && !hbao_is_background(zs) && r2 > 0.0 && r < float(RADIUS)
-                && s > sin_horizon + HBAO_RISE_EPSILON;
+            float s = dz * inv_r;
+            // Background is skipped and only occluders within R count. zs > 0 is the whole background
+            // test: an infinite or NaN depth makes r infinite or NaN, and so does r2 = 0 (r = 0 * inf),
+            // and either fails r < R, so a select never reads the NaN of s.
+            bool rises = marching && zs > 0.0 && r < float(RADIUS) && s > sin_horizon + HBAO_RISE_EPSILON;
 #if ATTENUATION == ATTENUATION_PER_SAMPLE
             // the paper's variant: W(r_i) (sin h_i - sin h_{i-1}) each time the horizon rises
             direction_occlusion += rises ? hbao_falloff(r) * (s - sin_horizon) : 0.0;

@@ -19,6 +19,10 @@ void main() {
         return;
     }
     vec3 p = aob_view_position(vec2(px) + 0.5, z);
+    // A texel's view ray is ray_per_px * texel + ray_origin (its centre's unprojection folded into one
+    // multiply-add, aobench/glsl/view_position.glsl), and its position zs * ray.
+    vec2 ray_per_px = aob_view_ray_per_px();
+    vec2 ray_origin = aob_view_ray(vec2(0.5)).xy;
     vec3 n = texelFetch(u_view_normal, px, 0).xyz;
     float n2 = dot(n, n);
     n = (n2 > 1e-12 && !isinf(n2)) ? n * inversesqrt(n2) : vec3(0.0, 0.0, 1.0);
@@ -42,7 +46,7 @@ void main() {
             ray_px += step_px;
             bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
             float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
-            vec3 v = aob_view_position(vec2(texel) + 0.5, zs) - p;
+            vec3 v = zs * vec3(vec2(texel) * ray_per_px + ray_origin, -1.0) - p;
             float vv = dot(v, v);
             float a = clamp(dot(n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
                 * clamp(1.0 - vv * HBAOP_INV_R2, 0.0, 1.0);
