@@ -126,6 +126,7 @@ def compute_metrics(
     reference_stderr: np.ndarray,
     mask: np.ndarray,
     view_depth: np.ndarray | None = None,
+    maps: dict[str, np.ndarray] | None = None,
 ) -> dict[str, float | int]:
     """Error metrics of ``estimate`` against ``reference`` over the ``mask`` pixels.
 
@@ -134,7 +135,9 @@ def compute_metrics(
     and ``reference_stderr``: the path-traced accessibility and its per-pixel standard error, finite
     on the mask. ``mask``: bool, the pixels hit in both the G-buffer and the reference. ``view_depth``:
     the G-buffer's view depth, needed for the ``edges_`` and ``far_`` regions (NaN metrics and 0
-    pixels without it). Returns the keys of ``METRIC_COLUMNS``, in that order.
+    pixels without it). Returns the keys of ``METRIC_COLUMNS``, in that order. ``maps``: a dict
+    that receives ``flip``, the per-pixel map whose mean is the ``flip`` metric (``flip_map``'s,
+    NaN off the scored pixels), where FLIP was computed: the worker stores it for the report.
     """
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.dtype != np.bool_:
@@ -184,7 +187,7 @@ def compute_metrics(
     if np.any(scored):
         filled_estimate, filled_reference = _filled_images(estimate, reference, mask, finite)
         out["ssim"] = _ssim(filled_estimate, filled_reference, scored)
-        out["flip"] = _flip(filled_estimate, filled_reference, scored)
+        out["flip"] = _flip(filled_estimate, filled_reference, scored, maps)
     else:
         out["ssim"] = math.nan
         out["flip"] = math.nan
@@ -339,7 +342,7 @@ def _flip_module() -> Any:
     return flip_evaluator
 
 
-def _flip(filled_estimate: np.ndarray, filled_reference: np.ndarray, scored: np.ndarray) -> float:
+def _flip(filled_estimate: np.ndarray, filled_reference: np.ndarray, scored: np.ndarray, maps=None) -> float:
     """Mean LDR-FLIP (Andersson et al., "FLIP: A Difference Evaluator for Alternating Images", HPG 2020)
     of the grey images over the scored pixels; NaN (with one warning) without flip-evaluator.
 
@@ -352,7 +355,10 @@ def _flip(filled_estimate: np.ndarray, filled_reference: np.ndarray, scored: np.
         return math.nan
 
     # The per-pixel map, averaged over hit pixels only; FLIP's own mean covers the image.
-    return float(np.mean(_flip_error_map(flip_evaluator, filled_estimate, filled_reference)[scored]))
+    error_map = _flip_error_map(flip_evaluator, filled_estimate, filled_reference)
+    if maps is not None:
+        maps["flip"] = np.where(scored, error_map, np.nan)
+    return float(np.mean(error_map[scored]))
 
 
 def _flip_error_map(flip_evaluator: Any, filled_estimate: np.ndarray, filled_reference: np.ndarray) -> np.ndarray:

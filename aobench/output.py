@@ -16,9 +16,20 @@ def write_accessibility(path: Path, accessibility: np.ndarray, metadata: dict) -
     if Path(path).suffix == ".npz":
         meta = np.array(json.dumps(metadata))
         return atomic_write(path, lambda fh: np.savez_compressed(fh, accessibility=accessibility, metadata=meta))
-    import imageio.v3 as iio
+    data = accessibility_png(accessibility)
+    return atomic_write(path, lambda fh: fh.write(data))
+
+
+def accessibility_png(accessibility: np.ndarray) -> bytes:
+    """The PNG of ``write_accessibility``: grey levels, alpha 0 on background (NaN). Pillow directly:
+    imageio's plugin machinery cost three times the encoding itself, once per image of a run folder."""
+    import io
+
+    from PIL import Image
 
     hit = np.isfinite(accessibility)
     grey = np.round(np.clip(np.nan_to_num(accessibility), 0, 1) * 255).astype(np.uint8)
     rgba = np.stack([grey, grey, grey, np.where(hit, 255, 0).astype(np.uint8)], axis=-1)
-    return atomic_write(path, lambda fh: iio.imwrite(fh, rgba, extension=".png"))
+    buffer = io.BytesIO()
+    Image.fromarray(rgba, mode="RGBA").save(buffer, format="PNG")
+    return buffer.getvalue()

@@ -363,6 +363,50 @@ def test_the_flip_map_averages_to_the_stored_flip(tiny):
             assert float(np.nanmean(mapped)) == pytest.approx(row["flip"], rel=1e-9), row["params"]
 
 
+def test_the_run_folder_holds_the_workers_flip_map_of_every_row(tiny):
+    """Expected: the map recomputed by metrics.flip_map from the run folder's images (what the report
+    computed itself before the worker stored it), to float32 precision, NaN on the same pixels; its
+    mean over scored pixels is the row's stored flip."""
+    from aobench.metrics import flip_map
+    from aobench.results import flip_map_file
+
+    _tmp, _spec, _table, run_dir, _html = tiny
+    stored = _stored(run_dir)
+    ok = stored[stored["status"].eq("ok")]
+    assert len(ok) and set(ok["method"]) >= {"hbao", "ssao", "pathtraced"}
+    for _, row in ok.iterrows():
+        ref = np.load(run_dir / "images" / row["view"] / "reference.npz")
+        acc = np.load(run_dir / row["image"])["accessibility"].astype(np.float64)
+        kept = np.load(run_dir / flip_map_file(row["image"]))["flip"]
+        assert kept.dtype == np.float32
+        expected = flip_map(acc, ref["accessibility"], ref["mask"] & np.isfinite(acc))
+        np.testing.assert_array_equal(np.isnan(kept), np.isnan(expected))
+        np.testing.assert_allclose(kept, expected, rtol=1e-6, atol=1e-7, equal_nan=True)
+        assert float(np.nanmean(kept.astype(np.float64))) == pytest.approx(row["flip"], rel=1e-6)
+
+
+def test_the_grid_draws_a_stored_flip_map_and_computes_only_a_missing_one(tiny, monkeypatch):
+    """A cell with the worker's map is drawn from it (FLIP is not called for it); a cell without one
+    gets metrics.flip_map's map, as before the maps were stored."""
+    import aobench.metrics
+    from aobench.report.images import Cell, grid_maps, load_reference
+
+    _tmp, _spec, _table, run_dir, _html = tiny
+    view = VIEW_OF["groove"]
+    reference = load_reference(run_dir / "images" / view / "reference.npz")
+    row = _stored(run_dir).query("view == @view and method == 'hbao' and status == 'ok'").iloc[0]
+    acc = np.load(run_dir / row["image"])["accessibility"].astype(np.float64)
+    stored_map = np.full(acc.shape, 0.25)  # not FLIP's: shows which map the grid took
+    maps = grid_maps(reference, [Cell("kept", acc, "", stored_map), Cell("missing", acc, "")])
+    calls = []
+    real = aobench.metrics.flip_map
+    monkeypatch.setattr(aobench.metrics, "flip_map", lambda *a: calls.append(1) or real(*a))
+    maps.add_flips()
+    assert maps.flips[0] is None and maps.flips[1] is stored_map and len(calls) == 1
+    expected = real(acc, reference["accessibility"], reference["mask"] & np.isfinite(acc))
+    np.testing.assert_array_equal(maps.flips[2], expected)
+
+
 # ---------------------------------------------------------------- images: errors, composite, CIEDE2000
 
 

@@ -29,7 +29,15 @@ from aobench.experiment.plan import MethodJob, Plan, ReferenceJob, make_plan
 from aobench.experiment.task import ReferenceTask, RunOutcome, RunTask, ViewSpec
 from aobench.fileio import atomic_write
 from aobench.provenance import git_commit
-from aobench.results import RowLog, contained, row_status, write_manifest, write_paths, write_results
+from aobench.results import (
+    RowLog,
+    contained,
+    flip_map_file,
+    row_status,
+    write_manifest,
+    write_paths,
+    write_results,
+)
 from aobench.results.contract import params_json
 from aobench.timing import load_average
 
@@ -187,7 +195,11 @@ def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path) -> s
     name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
     target = contained(run_dir, run_dir / name)
     atomic_write(target, lambda fh: fh.write(entry.npz))
-    write_accessibility(target.parent / f"{stem.name}.png", entry.arrays["accessibility"], {})
+    png = target.parent / f"{stem.name}.png"
+    if entry.preview is not None:  # the store's checked preview: bytes copied, not encoded again
+        atomic_write(png, lambda fh: fh.write(entry.preview))
+    elif "accessibility" in entry.arrays:
+        write_accessibility(png, entry.arrays["accessibility"], {})
     return name.as_posix()
 
 
@@ -204,7 +216,10 @@ def _definition_name(kind: str, d, plan: Plan) -> str:
 
 def _image(job: MethodJob, plan: Plan, run_dir: Path) -> str | None:
     stem = Path("images") / job.view.folder / f"{job.method}-{job.key[:12]}"
-    return _copy_entry(plan, run_dir, "run", job.key, stem)
+    name = _copy_entry(plan, run_dir, "run", job.key, stem)
+    if name is not None:  # the score's FLIP map, for the report's grid (a score stored without one: none)
+        _copy_entry(plan, run_dir, "score", job.score_key, Path(flip_map_file(name)).with_suffix(""))
+    return name
 
 
 # ---------------------------------------------------------------- the output folder's lock

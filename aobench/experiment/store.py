@@ -1,8 +1,10 @@
 """A content-addressed artifact store that heals: every artifact is filed under a hash of its inputs.
 
-Layout: ``<root>/<kind>/<key[:2]>/<key>.npz`` (arrays) and ``<key>.json`` (metadata). Each file
-is written to a temporary name and renamed into place, and the JSON is written last and records
-the SHA-256 of the .npz, so an entry exists only once it is complete. Reading an entry checks
+Layout: ``<root>/<kind>/<key[:2]>/<key>.npz`` (arrays), ``<key>.png`` (the preview of an entry
+with an ``accessibility`` array, the bytes a run folder's PNG copies) and ``<key>.json``
+(metadata). Each file is written to a temporary name and renamed into place, and the JSON is
+written last and records the SHA-256 of the .npz and the .png, so an entry exists only once it is
+complete. Reading an entry checks
 it: a JSON that does not parse, a missing or truncated .npz, or one whose bytes no longer match
 their checksum (a bit flip, an edit in place) is reported on stderr, removed, and read as a miss,
 so the caller recomputes it; a damaged entry never crashes a run and is never used (README,
@@ -36,11 +38,13 @@ def content_key(*parts: Any) -> str:
 
 @dataclass(frozen=True)
 class Entry:
-    """A checked store entry: its metadata, its arrays, and the exact bytes of its .npz."""
+    """A checked store entry: its metadata, its arrays, the exact bytes of its .npz and of its
+    preview PNG (None for an entry stored before previews were)."""
 
     metadata: dict[str, Any]
     arrays: dict[str, np.ndarray]
     npz: bytes | None
+    preview: bytes | None = None
 
 
 def _checksum(record: dict) -> str:
@@ -68,6 +72,13 @@ class ArtifactStore:
             data = buffer.getvalue()
             atomic_write(base.with_suffix(".npz"), lambda fh: fh.write(data))
             record["npz_sha256"] = hashlib.sha256(data).hexdigest()
+        if arrays and "accessibility" in arrays:
+            # Encoded once here, so a cached rerun copies bytes instead of encoding every image again.
+            from aobench.output import accessibility_png
+
+            png = accessibility_png(arrays["accessibility"])
+            atomic_write(base.with_suffix(".png"), lambda fh: fh.write(png))
+            record["png_sha256"] = hashlib.sha256(png).hexdigest()
         record = json.loads(json.dumps(record, default=str))  # as it will read back
         record["checksum"] = _checksum(record)
         text = json.dumps(record, indent=1).encode()
@@ -109,7 +120,15 @@ class ArtifactStore:
                 arrays = {name: npz[name] for name in npz.files}
         except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
             return self._damaged(kind, key, f"arrays do not load ({type(exc).__name__}: {exc})")
-        return Entry(meta, arrays, data)
+        preview = None
+        if meta.get("png_sha256") is not None:
+            try:
+                preview = base.with_suffix(".png").read_bytes()
+            except OSError as exc:
+                return self._damaged(kind, key, f"preview unreadable ({exc.strerror or exc})")
+            if hashlib.sha256(preview).hexdigest() != meta["png_sha256"]:
+                return self._damaged(kind, key, "preview does not match its checksum (truncated, flipped or edited)")
+        return Entry(meta, arrays, data, preview)
 
     def _damaged(self, kind: str, key: str, why: str) -> None:
         print(f"aobench: store: {kind} entry {key[:12]} is damaged ({why}); removed, recomputing", file=sys.stderr)
@@ -118,7 +137,7 @@ class ArtifactStore:
 
     def remove(self, kind: str, key: str) -> None:
         base = self._base(kind, key)
-        for suffix in (".json", ".npz"):  # the JSON first: without it the entry is absent
+        for suffix in (".json", ".npz", ".png"):  # the JSON first: without it the entry is absent
             try:
                 base.with_suffix(suffix).unlink(missing_ok=True)
             except OSError:

@@ -182,7 +182,8 @@ class Worker:
         if ref["accessibility"].shape != accessibility.shape:
             raise TaskError(f"the reference is {ref['accessibility'].shape}, the view {accessibility.shape}")
         mask = g.mask & ref["mask"]
-        metrics = compute_metrics(accessibility, ref["accessibility"], ref["stderr"], mask, g.view_depth)
+        maps: dict[str, np.ndarray] = {}
+        metrics = compute_metrics(accessibility, ref["accessibility"], ref["stderr"], mask, g.view_depth, maps)
         metrics.update(self.definition_scores(task, accessibility, g.mask, ref))
         metrics.update(self.heightfield_scores(task, accessibility, g, cam, ref))
         # stored only now that scoring succeeded: a run that cannot be scored is never cached
@@ -190,7 +191,10 @@ class Worker:
             self.store.put("run", task.key, {"accessibility": accessibility}, meta)
         if stage is not None and self.store.get("run", task.stage_key) is None:
             self.store.put("run", task.stage_key, {"accessibility": stage[0]}, stage[1])
-        self.store.put("score", task.score_key, None, {"metrics": metrics, "run": task.key})
+        # The FLIP map beside the score (float32: its mean matches the stored flip to 1e-7), so the
+        # report's image grid reads it instead of computing FLIP again (README "Reports", "Speed").
+        flip = {"flip": maps["flip"].astype(np.float32)} if "flip" in maps else None
+        self.store.put("score", task.score_key, flip, {"metrics": metrics, "run": task.key})
         return RunOutcome(meta, metrics, cache_hit=cached is not None)
 
     def definition_scores(self, task: RunTask, accessibility: np.ndarray, gbuffer_mask, ref) -> dict:

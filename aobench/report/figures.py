@@ -30,6 +30,10 @@ RC = {
     "xtick.labelsize": 8,
     "ytick.labelsize": 8,
     "legend.fontsize": 8,
+    # DejaVu Sans alone, without matplotlib's last-resort fallback font: matplotlib 3.11 shapes
+    # every string with libraqm over each font of the fallback list, and the second font tripled
+    # the cost of every label (README "Reports", "Speed"); every glyph the report writes is in DejaVu Sans.
+    "font.enable_last_resort": False,
 }
 MIN_FONT_PT = 8
 METADATA = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}, "png": {}}

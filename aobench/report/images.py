@@ -46,14 +46,15 @@ class Cell:
     label: str
     accessibility: np.ndarray | None
     note: str = ""  # stored metric and time, shown under the label
+    flip: np.ndarray | None = None  # the worker's FLIP map of this run (results.flip_map_file), if stored
 
 
-def load_accessibility(path: Path) -> np.ndarray | None:
+def load_accessibility(path: Path, array: str = "accessibility") -> np.ndarray | None:
     if not path.is_file():
         return None
     try:
         with np.load(path, allow_pickle=False) as data:
-            return np.asarray(data["accessibility"], dtype=np.float64)
+            return np.asarray(data[array], dtype=np.float64)
     except (OSError, KeyError, ValueError):
         return None
 
@@ -212,16 +213,24 @@ class GridMaps:
     mask: np.ndarray | None = None  # the reference's hit pixels
 
     def add_flips(self) -> None:
-        """The FLIP maps (the costliest maps, and no colour scale needs them: computed by
-        ``grid_image``, in the process that draws the grid)."""
+        """The FLIP maps: the worker's, stored with each score; computed here (the costliest maps,
+        and no colour scale needs them: by ``grid_image``, in the process that draws the grid) only
+        for a run folder that lacks one."""
+        self.flips = [
+            None if err is None else cell.flip if _same_shape(cell.flip, err) else self._flip(cell)
+            for cell, err in zip(self.columns, self.errors, strict=True)
+        ]
+
+    def _flip(self, cell: Cell) -> np.ndarray | None:
         from aobench.metrics import flip_map
 
         # The scored pixels of the worker's metrics: hit in the reference and in the G-buffer (the
         # method's output is NaN exactly off the G-buffer), so the map's mean is the stored flip.
-        self.flips = [
-            None if err is None else flip_map(cell.accessibility, self.reference, self.mask & np.isfinite(cell.accessibility))
-            for cell, err in zip(self.columns, self.errors, strict=True)
-        ]
+        return flip_map(cell.accessibility, self.reference, self.mask & np.isfinite(cell.accessibility))
+
+
+def _same_shape(image: np.ndarray | None, like: np.ndarray) -> bool:
+    return image is not None and image.shape == like.shape
 
 
 @dataclass(frozen=True)

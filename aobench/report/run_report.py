@@ -40,6 +40,7 @@ from aobench.report.images import (
 from aobench.report.load import RunFolder, View, load_run, machine_text
 from aobench.report.plots import sweep_figure, time_error_figure, timing_label
 from aobench.report.tables import Column, Table, format_value, signed
+from aobench.results import flip_map_file
 
 ERROR_SCALES = ("shared", "per-view")
 
@@ -763,8 +764,10 @@ def _grid_cells(run: RunFolder, picks: dict, metric: str) -> tuple[list[Cell], l
             error = best.error if row is best.row else _float(row.get(metric))
             note = f"{metric} {format_value(error, 3)}" + (" (mean)" if seeds > 1 and row is best.row else "")
             note += f", {format_value(_float(row.get('time_ms_median')), 3)} ms"
-            acc = load_accessibility(run.path / str(row.get("image"))) if row.get("image") else None
-            cells.append(Cell(text, acc, note))
+            image = str(row.get("image")) if row.get("image") else None
+            acc = load_accessibility(run.path / image) if image else None
+            flip = load_accessibility(run.path / flip_map_file(image), "flip") if image else None
+            cells.append(Cell(text, acc, note, flip))
         timings.append(f"{method}: {best.row.get('renderer')}, clock {best.row.get('clock')}")
     return cells, timings
 

@@ -213,6 +213,14 @@ def view_folder(scene: str, camera: str, width: int, height: int) -> str:
     return f"{check_name(scene, 'scene name')}__{check_name(camera, 'camera name')}__{int(width)}x{int(height)}"
 
 
+def flip_map_file(image: str) -> str:
+    """The run folder's FLIP map of a row whose ``image`` is ``images/<view>/<method>-<key>.npz``:
+    ``<method>-<key>.flip.npz`` beside it, array ``flip`` (H x W float32, NaN off the scored pixels),
+    the map whose mean is the row's ``flip`` (README "The run folder"). Absent for a row scored
+    without flip-evaluator or cached from a store written before the maps were stored."""
+    return (image[: -len(".npz")] if image.endswith(".npz") else image) + ".flip.npz"
+
+
 def contained(root: Path, path: Path) -> Path:
     """``path``, after checking that it lies inside ``root`` (no name may lead a write outside)."""
     resolved = Path(path).resolve()
