@@ -523,13 +523,15 @@ class DrjitTracer:
                     cross_x, dr.clip(mi.Int32(dr.floor(v - 0.5)), lo_y, hi_y - 1), dr.select(sv > 0, hi_y, lo_y - 1)
                 )
                 t_skip = t_out
-            # -- otherwise one quad, in up to four pieces: split at its diagonal (between its two
-            # triangles) and at the pixel edges through it (between its corners' quarters)
+            # -- otherwise the next piece of the quad, one per iteration (a packet of rays pays one
+            # piece's gathers, not three): up to the quad's diagonal (between its two triangles) or
+            # a pixel edge through it (between its corners' quarters), else up to its exit
             tx = ahead(crossing(mi.Float(dr.select(su > 0, qx + 1, qx)) + 0.5 - 0.5 * w, o.x, d.x), t, su != 0)
             ty = ahead(crossing(0.5 * h - 0.5 - mi.Float(dr.select(sv > 0, qy + 1, qy)), o.y, d.y), t, sv != 0)
             t_next = dr.minimum(dr.minimum(tx, ty), t_end)
 
             def inner(t_cross):
+                # a crossing at t is the one this piece starts from (the same float32 solve)
                 return dr.select((t_cross > t) & (t_cross < t_next), t_cross, t_next)
 
             # a joined quad's pieces are split by its diagonal only, a quartered one's by the pixel
@@ -537,21 +539,19 @@ class DrjitTracer:
             cx, cy = dr.clip(qx, 0, wq - 1), dr.clip(qy, 0, hq - 1)
             step = active & ~skip
             joined = dr.gather(mi.Bool, self.joined, mi.UInt32(cy * wq + cx), step)
-            c1 = inner(crossing(mi.Float(qx - qy) - 0.5 * w + 0.5 * h, o.x + o.y, d.x + d.y))  # u - v = qx - qy
-            c2 = inner(crossing(mi.Float(qx + 1) - 0.5 * w, o.x, d.x))  # u = qx + 1
-            c3 = inner(crossing(0.5 * h - mi.Float(qy + 1), o.y, d.y))  # v = qy + 1
-            first = dr.select(joined, c1, dr.minimum(c2, c3))
-            second_ = dr.select(joined, t_next, dr.maximum(c2, c3))
-            found, t_found = ~step, t_hit
-            for t0, t1 in ((t, first), (first, second_), (second_, t_next)):
-                found, t_found = piece(t0, t1, cx, cy, joined, found, t_found)
+            c1 = crossing(mi.Float(qx - qy) - 0.5 * w + 0.5 * h, o.x + o.y, d.x + d.y)  # u - v = qx - qy
+            c2 = crossing(mi.Float(qx + 1) - 0.5 * w, o.x, d.x)  # u = qx + 1
+            c3 = crossing(0.5 * h - mi.Float(qy + 1), o.y, d.y)  # v = qy + 1
+            t_piece = dr.select(joined, inner(c1), dr.minimum(inner(c2), inner(c3)))
+            found, t_found = piece(t, t_piece, cx, cy, joined, ~step, t_hit)
             found &= step
             t_hit = dr.select(found, t_found, t_hit)
             hit |= found
+            leaves = step & (t_piece >= t_next)
             step_x = tx <= ty
-            qx = dr.select(skip, nx, dr.select(step & step_x, qx + mi.Int32(su), qx))
-            qy = dr.select(skip, ny, dr.select(step & ~step_x, qy + mi.Int32(sv), qy))
-            t = dr.select(skip, t_skip, dr.select(step, t_next, t))
+            qx = dr.select(skip, nx, dr.select(leaves & step_x, qx + mi.Int32(su), qx))
+            qy = dr.select(skip, ny, dr.select(leaves & ~step_x, qy + mi.Int32(sv), qy))
+            t = dr.select(skip, t_skip, dr.select(step, t_piece, t))
             level = dr.select(skip, dr.minimum(level + 1, self.levels), dr.maximum(level - 1, 1))
             done = found | (t >= t_end)
             return qx, qy, level, t, t_hit, hit, active & ~done
