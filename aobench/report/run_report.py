@@ -473,22 +473,25 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
 def _time_error_rows(a: ViewAnalysis, machine: str) -> list[list]:
     """Every scored row; on_pareto_front: its setting (seeds averaged) is on its method's front."""
     out = []
+    names = ("method", "params", "time_ms_median", "time_ms_ci_low", "time_ms_ci_high", a.metric, "renderer", "clock")
     for settings in a.by_method.values():
         front = {s.key for s in an.settings_front(settings)}
         for s in settings:
-            for _, row in s.rows.iterrows():
+            # Column by column: iterrows builds a Series of every column (a hundred) per row.
+            columns = [s.rows[n].tolist() if n in s.rows else [None] * len(s.rows) for n in names]
+            for method, params, median, low, high, error, renderer, clock in zip(*columns, strict=True):
                 out.append(
                     [
-                        row["method"],
-                        row["params"],
-                        _float(row.get("time_ms_median")),
-                        _float(row.get("time_ms_ci_low")),
-                        _float(row.get("time_ms_ci_high")),
-                        _float(row.get(a.metric)),
+                        method,
+                        params,
+                        _float(median),
+                        _float(low),
+                        _float(high),
+                        _float(error),
                         s.error,
                         s.key in front,
-                        row.get("renderer"),
-                        row.get("clock"),
+                        renderer,
+                        clock,
                         machine,
                     ]
                 )

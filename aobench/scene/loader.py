@@ -164,7 +164,6 @@ def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
     text = raw.decode("utf-8", errors="replace")
     try:
         data = load_yaml(text)
-        root = yaml.compose(text, Loader=YamlLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
@@ -178,6 +177,9 @@ def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
     try:
         return model.model_validate(data), raw
     except ValidationError as exc:
+        # The node tree (for the bad key's line) only for a message: parsing the text a second time
+        # was half of a cached rerun's time in YAML.
+        root = yaml.compose(text, Loader=YamlLoader)
         raise ConfigError(_validation_message(str(path), exc, data, root)) from None
 
 
