@@ -418,7 +418,12 @@ class DrjitTracer:
         return pixel, mi.Frame3f(n).to_world(hemisphere(u, self.definition.weighting))
 
     def trace(self, pixel, d):
-        """(hit distance, hit) of rays from the centre of row-major ``pixel`` along unit ``d``."""
+        """(hit distance, hit) of rays from the centre of row-major ``pixel`` along unit ``d``.
+
+        Float32 (the variant's Float) is enough: a plane is tested relative to the ray's own start
+        (g = n . o - c, formed once per piece from values of a few view units, rounding ~1e-7 of
+        them, far inside BEHIND_TOLERANCE's 2^-20 of the depth), and each crossing is one division
+        of such values; the oracle test bounds the hit distances' error at 2e-5 R."""
         import drjit as dr
         import mitsuba as mi
 
