@@ -34,7 +34,7 @@ ORACLE_PARAMS = [
 def test_shader_matches_the_numpy_oracle(ctx, scene_dir, name):
     """Reference: methods/gtao/oracle.py, the shader's arithmetic in float32 NumPy. Every decision
     (march, cut at R, horizon update) is continuous in the sample values or exact on whole texels,
-    so every hit pixel must agree to 1e-4 (measured: 1.3e-6 at most)."""
+    so every hit pixel must agree to 1e-4 (measured: 1.8e-6 at most)."""
     scene = load_scene(scene_dir / f"{name}.yaml")
     cam = dataclasses.replace(scene.camera(), resolution=(96, 72))
     frame = make_frame(scene, cam, COSINE, GTAO.channels, ctx)

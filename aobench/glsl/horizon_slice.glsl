@@ -18,11 +18,6 @@ struct AobSlice {
     float sin_gamma;
 };
 
-// acos through the two-argument atan: Mesa lowers GLSL's acos to a polynomial that is off by up to
-// 1.6e-4 rad (measured on llvmpipe, LLVM 15), its atan by 3.4e-6 rad, so this keeps the shader and
-// its NumPy oracle (which cannot copy Mesa's polynomial) within 1e-4.
-float aob_acos(float c) { return atan(sqrt(max(1.0 - c * c, 0.0)), c); }
-
 // The slice of screen direction `dir` (unit) at view position p (view vector v = normalize(-p)),
 // unit normal n, samples `step_px` apart scaled by the step jitter in [0.5, 1.5). The step is
 // snapped to whole texels, as HBAO's is (README, "Built-in methods"): every sample is a texel

@@ -58,12 +58,12 @@ float gtao_horizon_cos(vec2 step_vec, float z, vec3 ray0, vec2 ray_step) {
 
 // The paper's inner integral over [0, h] (either sign of h) of cos(theta - gamma) |sin theta|: the
 // projected-cosine measure of that arc of the slice, up to the normal's projected length, as
-// 0.25 (-cos(2h - gamma) + cos gamma + 2h sin gamma). It is evaluated from h's cosine and sine
-// (cos(2h - gamma) by the double-angle identities), which the horizon search has without a cos or
-// sin call: transcendental functions are the costly part of a slice on a CPU rasterizer.
-float gtao_arc(float h, float cos_h, float sin_h, AobSlice s) {
-    float cos_2h_minus_gamma = (cos_h * cos_h - sin_h * sin_h) * s.cos_gamma + 2.0 * sin_h * cos_h * s.sin_gamma;
-    return 0.25 * (-cos_2h_minus_gamma + s.cos_gamma + 2.0 * h * s.sin_gamma);
+// 0.25 (-cos(2h - gamma) + cos gamma + 2h sin gamma). Summed over the two sides, the angles enter
+// only through h_pos + h_neg, whose cosine and sine come from the sides' cosines and sines (which the
+// horizon search has without a trigonometric call): one atan per slice instead of an acos per side.
+// cos(2h - gamma) by the double-angle identities; cs = (cos h, sin h).
+float gtao_cos_2h_minus_gamma(vec2 cs, AobSlice s) {
+    return (cs.x * cs.x - cs.y * cs.y) * s.cos_gamma + 2.0 * cs.y * cs.x * s.sin_gamma;
 }
 
 void main() {
@@ -93,13 +93,20 @@ void main() {
         vec2 ray_step = s.step_vec * ray_per_px;
         float c_pos = gtao_horizon_cos(s.step_vec, z, ray0, ray_step);
         float c_neg = gtao_horizon_cos(-s.step_vec, z, ray0, -ray_step);
-        float a_pos = aob_acos(c_pos), a_neg = aob_acos(c_neg);
-        bool clamp_pos = a_pos > s.gamma + AOB_HALF_PI, clamp_neg = -a_neg < s.gamma - AOB_HALF_PI;
-        float h_pos = clamp_pos ? s.gamma + AOB_HALF_PI : a_pos;
-        float h_neg = clamp_neg ? s.gamma - AOB_HALF_PI : -a_neg;
+        // h_pos = acos(c_pos) in [0, pi] and -h_neg = acos(c_neg) in [0, pi], where cos decreases: a side
+        // is clamped when its cosine is below that of its bound, cos(gamma + pi/2) = -sin gamma and
+        // cos(pi/2 - gamma) = sin gamma
+        bool clamp_pos = c_pos < -s.sin_gamma, clamp_neg = c_neg < s.sin_gamma;
         vec2 cs_pos = clamp_pos ? vec2(-s.sin_gamma, s.cos_gamma) : vec2(c_pos, sqrt(max(1.0 - c_pos * c_pos, 0.0)));
         vec2 cs_neg = clamp_neg ? vec2(s.sin_gamma, -s.cos_gamma) : vec2(c_neg, -sqrt(max(1.0 - c_neg * c_neg, 0.0)));
-        visibility += s.normal_length * (gtao_arc(h_neg, cs_neg.x, cs_neg.y, s) + gtao_arc(h_pos, cs_pos.x, cs_pos.y, s));
+        // h_pos + h_neg in [-pi, pi] from its sine and cosine; its sign is exact from the cosines
+        // (h_pos >= -h_neg where cos h_pos <= cos h_neg), so a sum of +-pi, whose sine rounds to
+        // either sign, is never read as the other end
+        float sin_sum = cs_pos.y * cs_neg.x + cs_pos.x * cs_neg.y;
+        float cos_sum = cs_pos.x * cs_neg.x - cs_pos.y * cs_neg.y;
+        float h_sum = atan(cs_pos.x <= cs_neg.x ? abs(sin_sum) : -abs(sin_sum), cos_sum);
+        visibility += s.normal_length * 0.25 * (2.0 * s.cos_gamma + 2.0 * h_sum * s.sin_gamma
+            - gtao_cos_2h_minus_gamma(cs_neg, s) - gtao_cos_2h_minus_gamma(cs_pos, s));
         hemisphere += s.normal_length * (s.cos_gamma + s.gamma * s.sin_gamma);
     }
     // The paper divides by the number of slices: its slice average integrates the hemisphere to 1
