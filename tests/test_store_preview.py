@@ -97,3 +97,18 @@ def test_an_entry_stored_before_previews_gets_its_png_encoded(tmp_path):
     run_dir = tmp_path / "run"
     _copy_entry(SimpleNamespace(store=store), run_dir, "run", KEY, Path("images") / "v" / "m-0")
     np.testing.assert_array_equal(_decoded((run_dir / "images" / "v" / "m-0.png").read_bytes()), _expected_rgba(a))
+
+
+def test_an_undecoded_read_still_checks_the_bytes(tmp_path, capsys):
+    """get(decode=False), the run folder's copy: the exact stored bytes, no arrays, and a flipped
+    byte of the .npz is still caught by its checksum."""
+    store = ArtifactStore(tmp_path / "store")
+    store.put("run", KEY, {"accessibility": _accessibility()}, {})
+    npz = store.path("run", KEY, ".npz")
+    entry = store.get("run", KEY, decode=False)
+    assert entry.arrays == {} and entry.npz == npz.read_bytes() and entry.preview is not None
+    data = bytearray(npz.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    npz.write_bytes(bytes(data))
+    assert store.get("run", KEY, decode=False) is None
+    assert "arrays do not match their checksum" in capsys.readouterr().err

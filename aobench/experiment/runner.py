@@ -185,11 +185,12 @@ def _row(job: MethodJob, plan: Plan, status: str, error: str | None, outcome: Ru
 
 
 def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path) -> str | None:
-    """Copy a checked store entry's arrays into the run folder as ``stem``.npz and a PNG preview;
-    the run folder's relative path of the .npz, or None when the entry is not intact."""
+    """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
+    (not a score's FLIP map), its PNG preview; the run folder's relative path of the .npz, or None
+    when the entry is not intact."""
     from aobench.output import write_accessibility
 
-    entry = plan.store.get(kind, key)
+    entry = plan.store.get(kind, key, decode=False)  # copied as bytes: decoded only to encode a preview
     if entry is None or entry.npz is None:
         return None
     name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
@@ -198,8 +199,10 @@ def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path) -> s
     png = target.parent / f"{stem.name}.png"
     if entry.preview is not None:  # the store's checked preview: bytes copied, not encoded again
         atomic_write(png, lambda fh: fh.write(entry.preview))
-    elif "accessibility" in entry.arrays:
-        write_accessibility(png, entry.arrays["accessibility"], {})
+    elif kind != "score":  # an image stored before previews were: encoded from its arrays
+        decoded = plan.store.get(kind, key)
+        if decoded is not None and "accessibility" in decoded.arrays:
+            write_accessibility(png, decoded.arrays["accessibility"], {})
     return name.as_posix()
 
 

@@ -85,9 +85,11 @@ class ArtifactStore:
         atomic_write(base.with_suffix(".json"), lambda fh: fh.write(text))
         return base
 
-    def get(self, kind: str, key: str, fresh_after: float | None = None) -> Entry | None:
+    def get(self, kind: str, key: str, fresh_after: float | None = None, decode: bool = True) -> Entry | None:
         """The checked entry, or None: absent, damaged (reported and removed), or written before
-        ``fresh_after`` (a ``--force`` run recomputes what earlier runs stored)."""
+        ``fresh_after`` (a ``--force`` run recomputes what earlier runs stored). ``decode=False``:
+        the bytes checked against their checksums but the arrays left undecoded (``arrays`` empty),
+        for a caller that only copies them."""
         base = self._base(kind, key)
         meta_file = base.with_suffix(".json")
         try:
@@ -115,9 +117,11 @@ class ArtifactStore:
             return self._damaged(kind, key, f"arrays unreadable ({exc.strerror or exc})")
         if hashlib.sha256(data).hexdigest() != digest:
             return self._damaged(kind, key, "arrays do not match their checksum (truncated, flipped or edited)")
+        arrays = {}
         try:
-            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-                arrays = {name: npz[name] for name in npz.files}
+            if decode:
+                with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                    arrays = {name: npz[name] for name in npz.files}
         except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
             return self._damaged(kind, key, f"arrays do not load ({type(exc).__name__}: {exc})")
         preview = None
