@@ -215,7 +215,7 @@ def headline_rows(reg, frame, cam, definition, args) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
-    parser.add_argument("--pairs", type=int, default=25, help="method/floor pairs per setting")
+    parser.add_argument("--pairs", type=int, default=21, help="method/floor pairs per setting")
     parser.add_argument("--methods", help="comma-separated methods of the floor table (default: all)")
     parser.add_argument("--floors-only", action="store_true", help="only the floor table")
     parser.add_argument("--oracle-repeats", type=int, default=3)
