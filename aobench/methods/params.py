@@ -220,3 +220,35 @@ def check_unused_when(owner: str, declared: tuple[Param, ...]) -> None:
         except ParamError as exc:
             raise DeclarationError(f"{where}: unused_when value is invalid ({exc})") from None
 
+
+
+# The parameters that the screen-space horizon methods (hbao, hbao_plus, gtao, vbao) declare alike,
+# declared here once (STYLE.md, "Declare each parameter once").
+JITTER_CHOICES = ("none", "hash", "interleaved4x4", "spatiotemporal")  # aobench/glsl/jitter.glsl's modes
+
+
+def radius_param() -> Param:
+    """R, from the AO definition unless given."""
+    return Param(
+        "radius",
+        float,
+        None,
+        "radius of influence R (scene units)",
+        range=(0.0, 1e9),
+        exclusive_min=True,
+        from_definition="radius",
+    )
+
+
+def max_radius_px_param(default: float = 128.0) -> Param:
+    """The clamp of R projected to pixels (R * focal_px / z)."""
+    return Param("max_radius_px", float, default, "clamp of the radius projected to pixels", range=(1.0, 16384.0))
+
+
+def jitter_params(meaning: str) -> tuple[Param, Param]:
+    """``jitter`` (aobench/glsl/jitter.glsl's modes, default hash; ``meaning`` says what it moves) and
+    its ``seed``, unused without a jitter."""
+    return (
+        Param("jitter", str, "hash", meaning, choices=JITTER_CHOICES),
+        Param("seed", int, 0, "seed of the jitter pattern", range=(0, 2**31 - 1), unused_when=("jitter", "none")),
+    )

@@ -15,6 +15,7 @@ with no falloff and cosine weighting. ``oracle.py`` is the same arithmetic in Nu
 from __future__ import annotations
 
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
+from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
 
 class GTAOMethod(GLScreenMethod):
@@ -31,16 +32,8 @@ class GTAOMethod(GLScreenMethod):
     params = (
         Param("slices", int, 4, "slice directions per pixel (each marched both ways)", range=(1, 64)),
         Param("steps", int, 8, "samples on each side of a slice", range=(1, 64)),
-        Param(
-            "radius",
-            float,
-            None,
-            "radius of influence R (scene units)",
-            range=(0.0, 1e9),
-            exclusive_min=True,
-            from_definition="radius",
-        ),
-        Param("max_radius_px", float, 128.0, "clamp of the radius projected to pixels", range=(1.0, 16384.0)),
+        radius_param(),
+        max_radius_px_param(),
         Param(
             "falloff_range",
             float,
@@ -55,14 +48,7 @@ class GTAOMethod(GLScreenMethod):
             "thickness heuristic: fraction by which a lower sample pulls the horizon down (0: off)",
             range=(0.0, 1.0),
         ),
-        Param(
-            "jitter",
-            str,
-            "hash",
-            "per-pixel slice rotation and step jitter",
-            choices=("none", "hash", "interleaved4x4", "spatiotemporal"),
-        ),
-        Param("seed", int, 0, "seed of the jitter pattern", range=(0, 2**31 - 1), unused_when=("jitter", "none")),
+        *jitter_params("per-pixel slice rotation and step jitter"),
     )
 
 

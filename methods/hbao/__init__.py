@@ -18,6 +18,7 @@ import math
 from typing import ClassVar
 
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
+from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
 
 class HBAOMethod(GLScreenMethod):
@@ -31,16 +32,8 @@ class HBAOMethod(GLScreenMethod):
     params = (
         Param("directions", int, 8, "image-space directions per pixel", range=(1, 64)),
         Param("steps", int, 8, "steps along each direction", range=(1, 64)),
-        Param(
-            "radius",
-            float,
-            None,
-            "radius of influence R (scene units)",
-            range=(0.0, 1e9),
-            exclusive_min=True,
-            from_definition="radius",
-        ),
-        Param("max_radius_px", float, 128.0, "clamp of the radius projected to pixels", range=(1.0, 16384.0)),
+        radius_param(),
+        max_radius_px_param(),
         Param(
             "tangent",
             str,
@@ -71,14 +64,7 @@ class HBAOMethod(GLScreenMethod):
             choices=("none", "linear", "quadratic"),
             from_definition="falloff",
         ),
-        Param(
-            "jitter",
-            str,
-            "hash",
-            "per-pixel rotation and first-step jitter",
-            choices=("none", "hash", "interleaved4x4", "spatiotemporal"),
-        ),
-        Param("seed", int, 0, "seed of the jitter pattern", range=(0, 2**31 - 1), unused_when=("jitter", "none")),
+        *jitter_params("per-pixel rotation and first-step jitter"),
         Param("snap_texels", bool, True, "snap sample positions to texel centres before reconstructing them"),
     )
     # chosen by `aobench tune` on the training views of experiments/tune_hbao.yaml (128 x 96): the setting of

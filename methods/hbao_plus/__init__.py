@@ -31,6 +31,7 @@ obscurance (no AO definition): the benchmark scores it after a fitted power rema
 from __future__ import annotations
 
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
+from aobench.methods.params import max_radius_px_param, radius_param
 
 
 class HBAOPlusMethod(GLScreenMethod):
@@ -43,15 +44,7 @@ class HBAOPlusMethod(GLScreenMethod):
     params = (
         Param("directions", int, 8, "image-space directions per pixel", range=(1, 64)),
         Param("steps", int, 4, "samples along each direction", range=(1, 64)),
-        Param(
-            "radius",
-            float,
-            None,
-            "radius of influence R (scene units)",
-            range=(0.0, 1e9),
-            exclusive_min=True,
-            from_definition="radius",
-        ),
+        radius_param(),
         Param("bias", float, 0.1, "NdotV bias: cosine a sample must exceed to occlude", range=(0.0, 0.9)),
         Param(
             "intensity",
@@ -60,7 +53,7 @@ class HBAOPlusMethod(GLScreenMethod):
             "scale of the mean obscurance (HBAO+'s small + large scale weights)",
             range=(0.0, 16.0),
         ),
-        Param("max_radius_px", float, 128.0, "clamp of the radius projected to pixels", range=(1.0, 16384.0)),
+        max_radius_px_param(),
         Param("deinterleave", bool, True, "rotation and jitter from the pixel's place in a 4x4 tile (HBAO+'s layers)"),
         Param("seed", int, 0, "seed of the rotations and step jitters", range=(0, 2**31 - 1)),
     )
