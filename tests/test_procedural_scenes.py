@@ -194,3 +194,72 @@ def test_procedural_scene_reference_converges_at_a_tiny_resolution(name):
         assert result.passes * result.spp_per_pass < 4096, camera.name  # stopped by the target, not the cap
         acc = result.accessibility[result.mask]
         assert np.all((acc >= 0) & (acc <= 1)) and acc.min() < 0.9, camera.name  # creases and leaves occlude
+
+
+def _surface(v: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    """Area and signed volume (divergence theorem: positive when every face winds counter-clockwise seen
+    from outside)."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cross = np.cross(b - a, c - a)
+    return 0.5 * np.linalg.norm(cross, axis=1).sum(), float(np.einsum("ij,ij->", a, cross) / 6.0)
+
+
+def _closed_and_consistent(f: np.ndarray) -> bool:
+    """Every directed edge appears once and its reverse once: a closed surface, consistently wound."""
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    forward = {tuple(e) for e in directed}
+    return len(forward) == len(directed) and forward == {(b, a) for a, b in forward}
+
+
+def _points(v: np.ndarray) -> set:
+    return {tuple(p) for p in np.round(v, 9)}
+
+
+@pytest.mark.parametrize("subdivisions", [0, 1, 3])
+def test_sphere_is_trimeshs_icosphere(subdivisions):
+    """The icosphere equals trimesh.creation.icosphere (an independent implementation) triangle for triangle,
+    with 10 * 4^s + 2 vertices on the sphere."""
+    import trimesh.creation
+
+    v, f = shapes.sphere(0.7, subdivisions)
+    ref = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.7)
+    assert len(v) == 10 * 4**subdivisions + 2 and len(f) == 20 * 4**subdivisions
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 0.7, rtol=1e-12)
+    triangles = lambda vv, ff: {frozenset(map(tuple, np.round(vv[t], 9))) for t in ff}  # noqa: E731
+    assert triangles(v, f) == triangles(ref.vertices, ref.faces)
+    area, volume = _surface(v, f)
+    assert _closed_and_consistent(f) and volume > 0
+    np.testing.assert_allclose([area, volume], [ref.area, ref.volume], rtol=1e-12)
+
+
+def test_box_and_cylinder_match_trimesh_and_closed_forms():
+    """Box and cylinder: the same corners and surface as trimesh.creation's (their quads may be split along the
+    other diagonal), closed, wound outward; box area and volume, and the cylinder's (a regular n-gon prism:
+    n r^2 sin(2 pi / n) / 2 per cap), in closed form."""
+    import math
+
+    import trimesh
+    import trimesh.creation
+
+    v, f = shapes.box((1.0, 2.0, 3.0))
+    assert _points(v) == _points(trimesh.creation.box(extents=(1.0, 2.0, 3.0)).vertices)
+    assert _closed_and_consistent(f)
+    np.testing.assert_allclose(_surface(v, f), [2 * (2 + 3 + 6), 6.0], rtol=1e-12)
+
+    r, h, n = 0.5, 1.5, 16
+    v, f = shapes.cylinder(r, h, n)
+    ref = trimesh.creation.cylinder(radius=r, height=h, sections=n)
+    ref.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))  # its z axis to our y
+    assert _points(v) == _points(ref.vertices)
+    assert _closed_and_consistent(f)
+    cap = n * r * r * math.sin(2 * math.pi / n) / 2
+    side = n * 2 * r * math.sin(math.pi / n) * h
+    np.testing.assert_allclose(_surface(v, f), [2 * cap + side, cap * h], rtol=1e-12)
+
+
+def test_stairs_are_boxes_rising_towards_minus_z():
+    """Step k is a box (width, (k + 1) * step height, step depth) on y = 0: volume sum_k of them."""
+    v, f = shapes.stairs(steps=3, step_height=0.25, step_depth=0.5, width=2.0)
+    assert len(f) == 3 * 12 and v[:, 1].min() == 0.0 and v[:, 1].max() == 0.75
+    assert v[:, 2].max() == 0.0 and v[:, 2].min() == -1.5
+    np.testing.assert_allclose(_surface(v, f)[1], sum(2.0 * 0.25 * (k + 1) * 0.5 for k in range(3)), rtol=1e-12)

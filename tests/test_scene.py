@@ -402,6 +402,44 @@ def test_bunny_off(tmp_path):
     assert_bounds(m.bounds, v.min(axis=0), v.max(axis=0))
 
 
+def test_off_reader_matches_trimesh_on_the_bunny():
+    """meshio.read_off against trimesh's OFF loader (an independent reader) on the shipped bunny."""
+    from aobench.scene.meshio import read_off
+
+    v, f = read_off(MESHES / "bunny.off")
+    ref = trimesh.load(MESHES / "bunny.off", force="mesh", process=False)
+    assert np.array_equal(v, ref.vertices) and np.array_equal(f, ref.faces)
+
+
+@pytest.mark.parametrize(
+    "text, line, words",
+    [
+        ("PLY\n", 1, "starts with the keyword OFF"),
+        ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", 6, "does not name one of the 3 vertices"),
+        ("OFF\n3 1 0\n0 0 0\n1 0 0\n", 2, "the file ends sooner"),
+        ("OFF\n3 1 0\n0 0 0\n1 0\n0 1 0\n3 0 1 2\n", 4, "three coordinates"),
+        ("# a comment\nOFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", 7, "as many as its count says"),
+    ],
+)
+def test_off_reader_names_file_and_line(tmp_path, text, line, words):
+    from aobench.scene.meshio import MeshFileError, read_off
+
+    path = tmp_path / "bad.off"
+    path.write_text(text)
+    with pytest.raises(MeshFileError, match=rf"bad\.off:{line}: .*{words}"):
+        read_off(path)
+
+
+def test_off_polygons_fan_triangulated(tmp_path):
+    # a unit square as one 4-gon with a colour after its indices: fan (0 1 2), (0 2 3), colour ignored
+    path = tmp_path / "quad.off"
+    path.write_text("OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 255 0 0\n")
+    from aobench.scene.meshio import read_off
+
+    v, f = read_off(path)
+    assert v.shape == (4, 3) and f.tolist() == [[0, 1, 2], [0, 2, 3]]
+
+
 # ---------------------------------------------------------------- 6. normals
 
 
@@ -421,6 +459,36 @@ def test_vertex_normals_are_unit(obj):
     assert m.normals_mode == "vertex"
     assert m.vertex_normals.shape == m.vertices.shape
     np.testing.assert_allclose(np.linalg.norm(m.vertex_normals, axis=1), 1.0, rtol=0, atol=EPS)
+
+
+@pytest.mark.parametrize("mesh", ["bunny.off", "spot.obj", "teapot.obj", "cornellbox-original.obj"])
+def test_vertex_normals_equal_trimeshs(mesh):
+    """normals.weld and normals.vertex_normals against trimesh (an independent implementation of the same
+    rule: process=True welds positions to 1e-8, vertex_normals weights faces by corner angle): the same
+    welded vertices and faces, normals within float64 rounding. The teapot and the Cornell box have seams."""
+    from aobench.scene.meshio import read_mesh
+    from aobench.scene.normals import vertex_normals, weld
+
+    v, f = read_mesh(MESHES / mesh)
+    welded, faces = weld(v, f)
+    ref = trimesh.Trimesh(v, f, process=True)
+    assert np.array_equal(welded, ref.vertices) and np.array_equal(faces, ref.faces)
+    np.testing.assert_allclose(vertex_normals(welded, faces), ref.vertex_normals, rtol=0, atol=1e-12)
+
+
+def test_shipped_scenes_build_without_trimesh():
+    """Procedural shapes, OBJ and OFF files and vertex normals are NumPy (shapes.py, meshio.py, normals.py),
+    so a worker building a shipped scene never imports trimesh and scipy (about 1.5 s per process)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from aobench.scene import load_scene\n"
+        f"for p in {[str(p) for p in SHIPPED]!r}: load_scene(p)\n"
+        "print(sorted(m for m in ('trimesh', 'scipy') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_sphere_vertex_normals_point_outwards():

@@ -20,6 +20,7 @@ from aobench.scene import schema, shapes
 from aobench.scene.camera import Camera
 from aobench.scene.meshio import MeshFileError, check_mesh_file, checked_bounds, mesh_problem, read_mesh
 from aobench.scene.messages import validation_message as _validation_message
+from aobench.scene.normals import vertex_normals, weld
 from aobench.scene.path import frame_name, path_poses
 
 
@@ -229,12 +230,9 @@ def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np
 
     normals = None
     if obj.normals == "vertex":
-        import trimesh
-
-        # merge exactly coincident vertices first so normals are smooth across texture seams
-        tm = trimesh.Trimesh(vertices, faces, process=True)
-        vertices, faces = np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
-        normals = np.asarray(tm.vertex_normals, dtype=np.float64)
+        # welded first so normals are smooth across texture seams
+        vertices, faces = weld(vertices, faces)
+        normals = vertex_normals(vertices, faces)
     source = getattr(obj, "path", None)
     return Mesh(name, obj.shape, vertices, faces, normals, dropped, source)
 

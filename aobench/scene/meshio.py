@@ -1,4 +1,4 @@
-"""Reading triangle meshes from files: OBJ with our own reader, OFF, PLY, STL and glTF through trimesh.
+"""Reading triangle meshes from files: OBJ and ASCII OFF with our own readers, PLY, STL and glTF through trimesh.
 
 OBJ gets its own reader because trimesh 5.2 resolves negative (relative) face indices
 against the end of the whole file instead of the vertices read so far, and returns wrong
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-TRIMESH_FORMATS = {".off", ".ply", ".stl", ".glb", ".gltf"}
-FORMATS = TRIMESH_FORMATS | {".obj"}
+TRIMESH_FORMATS = {".ply", ".stl", ".glb", ".gltf"}
+FORMATS = TRIMESH_FORMATS | {".obj", ".off"}
 
 
 class MeshFileError(ValueError):
@@ -57,6 +57,43 @@ def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
                     faces.extend((idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1))
             except ValueError as exc:
                 raise MeshFileError(f"{path}:{lineno}: {exc}") from None
+    return np.asarray(vertices, dtype=np.float64).reshape(-1, 3), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+
+
+def read_off(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and triangles of an ASCII OFF file (Geomview's format): an ``OFF`` line, the counts
+    ``vertices faces edges``, one ``x y z`` line per vertex and one ``n i_1 ... i_n`` line per face
+    (0-based, fan-triangulated; a colour after the indices is ignored); ``#`` starts a comment. Read here
+    rather than by trimesh, whose import costs more than reading the shipped bunny.
+    """
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        lines = [(n, line.split("#", 1)[0].split()) for n, line in enumerate(fh, start=1)]
+    lines = [(n, parts) for n, parts in lines if parts]
+    lineno = lines[0][0] if lines else 1
+    try:
+        if not lines or lines[0][1][0] != "OFF":
+            raise ValueError("an OFF file starts with the keyword OFF (binary and coloured variants are not read)")
+        header = 0 if lines[0][1][1:] else 1  # the counts may share the keyword's line
+        lineno, counts = lines[header][0], lines[header][1][-3:]
+        rest = lines[header + 1 :]
+        n_vertices, n_faces = int(counts[0]), int(counts[1])
+        if len(rest) < n_vertices + n_faces:
+            raise ValueError(f"the header promises {n_vertices} vertices and {n_faces} faces; the file ends sooner")
+        vertices = []
+        for lineno, parts in rest[:n_vertices]:  # noqa: B007 (the message names the line)
+            vertices.append([float(x) for x in parts[:3]])
+            if len(parts) < 3:
+                raise ValueError("a vertex needs three coordinates")
+        faces: list[tuple[int, int, int]] = []
+        for lineno, parts in rest[n_vertices : n_vertices + n_faces]:  # noqa: B007
+            idx = [int(x) for x in parts[1 : 1 + int(parts[0])]]
+            if len(idx) < 3 or len(idx) != int(parts[0]):
+                raise ValueError("a face needs at least three corners, as many as its count says")
+            if not all(0 <= i < n_vertices for i in idx):
+                raise ValueError(f"a face index does not name one of the {n_vertices} vertices")
+            faces.extend((idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1))
+    except (ValueError, IndexError) as exc:
+        raise MeshFileError(f"{path}:{lineno}: {exc}") from None
     return np.asarray(vertices, dtype=np.float64).reshape(-1, 3), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
 
 
@@ -147,6 +184,8 @@ def _read(path: Path) -> tuple[np.ndarray, np.ndarray]:
     suffix = path.suffix.lower()
     if suffix == ".obj":
         return read_obj(path)
+    if suffix == ".off":
+        return read_off(path)
     import trimesh
 
     try:

@@ -14,13 +14,6 @@ import math
 
 import numpy as np
 
-# trimesh is imported where a shape needs it: planning an experiment reads scene files without
-# building their geometry, and importing trimesh costs most of a cached rerun's time.
-
-
-def _arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
-
 
 def plane(size: tuple[float, float] = (10.0, 10.0)) -> tuple[np.ndarray, np.ndarray]:
     sx, sz = size[0] / 2.0, size[1] / 2.0
@@ -28,25 +21,77 @@ def plane(size: tuple[float, float] = (10.0, 10.0)) -> tuple[np.ndarray, np.ndar
     return v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)
 
 
-def box(size: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
+# The box, sphere and cylinder are built here in NumPy rather than by trimesh.creation: importing trimesh
+# (and the scipy it pulls in) cost about 1.5 s in every process that builds a scene, each worker included,
+# for a few dozen lines of geometry. tests/test_procedural_scenes.py checks each against trimesh's.
 
-    return _arrays(trimesh.creation.box(extents=size))
+# corner k of the unit cube has coordinates (bit 2, bit 1, bit 0) of k; each face is a quad of corners
+# listed counter-clockwise seen from outside (-x, +x, -y, +y, -z, +z)
+_BOX_QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
+
+
+def _quads_to_triangles(quads: np.ndarray) -> np.ndarray:
+    return np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]).astype(np.int64)
+
+
+def box(size: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    bits = (np.arange(8)[:, None] >> np.array([2, 1, 0])) & 1
+    return (bits - 0.5) * np.asarray(size, dtype=np.float64), _quads_to_triangles(_BOX_QUADS)
+
+
+def _icosahedron() -> tuple[np.ndarray, np.ndarray]:
+    """The regular icosahedron on the unit sphere: the 12 cyclic permutations of (0, +-1, +-phi), and its 20
+    faces, found as the vertex triples whose pairwise distances all equal the edge length."""
+    phi = (1.0 + math.sqrt(5.0)) / 2.0
+    signs = np.array([[a, b] for a in (-1.0, 1.0) for b in (-1.0, 1.0)])
+    base = np.column_stack([signs[:, 0], signs[:, 1] * phi, np.zeros(4)])  # (+-1, +-phi, 0)
+    v = np.concatenate([base, np.roll(base, 1, axis=1), np.roll(base, 2, axis=1)])
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    d = np.linalg.norm(v[:, None] - v[None], axis=-1)
+    edge = np.isclose(d, d[d > 1e-9].min())
+    faces = []
+    for i in range(12):
+        for j in range(i + 1, 12):
+            for k in range(j + 1, 12):
+                if edge[i, j] and edge[j, k] and edge[i, k]:
+                    # wind outward: the normal points along the face centre
+                    n = np.cross(v[j] - v[i], v[k] - v[i])
+                    faces.append([i, j, k] if n @ (v[i] + v[j] + v[k]) > 0 else [i, k, j])
+    return v, np.array(faces, dtype=np.int64)
 
 
 def sphere(radius: float = 1.0, subdivisions: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
-
-    return _arrays(trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius))
+    """Icosphere: each subdivision splits every triangle into four at its edge midpoints (one shared vertex per
+    edge) and pushes the vertices out to the sphere; 10 * 4^s + 2 vertices, 20 * 4^s faces."""
+    v, f = _icosahedron()
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+        mid = len(v) + inverse.reshape(3, -1)  # midpoint vertex of edges (0 1), (1 2), (2 0) of each face
+        v = np.concatenate([v, (v[unique[:, 0]] + v[unique[:, 1]]) / 2.0])
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        a, b, c = f.T
+        ab, bc, ca = mid
+        f = np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return v * radius, f.astype(np.int64)
 
 
 def cylinder(radius: float = 0.5, height: float = 1.0, sections: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    import trimesh
-
-    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
-    # trimesh builds z-up primitives; this rotation takes +z to +y
-    mesh.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]))
-    return _arrays(mesh)
+    """Axis y, centred: ``sections`` side quads between two rings, each end capped by a fan from its centre."""
+    t = 2.0 * math.pi * np.arange(sections) / sections
+    ring = np.column_stack([radius * np.cos(t), np.zeros(sections), -radius * np.sin(t)])
+    lift = np.array([0.0, height / 2.0, 0.0])
+    v = np.concatenate([ring - lift, ring + lift, [-lift, lift]])
+    k, k1 = np.arange(sections), (np.arange(sections) + 1) % sections
+    bottom, top = 2 * sections, 2 * sections + 1
+    side = _quads_to_triangles(np.stack([k, k1, k1 + sections, k + sections], 1))
+    caps = np.concatenate(
+        [
+            np.stack([np.full(sections, bottom), k1, k], 1),
+            np.stack([np.full(sections, top), k + sections, k1 + sections], 1),
+        ]
+    )
+    return v, np.concatenate([side, caps]).astype(np.int64)
 
 
 def dome(radius: float = 1.0, sections: int = 64, rings: int = 32) -> tuple[np.ndarray, np.ndarray]:
@@ -81,15 +126,10 @@ def stairs(
     steps: int = 4, step_height: float = 0.25, step_depth: float = 0.5, width: float = 2.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solid steps: step k is a box from y = 0 to (k + 1) * step_height, rising towards -z."""
-    import trimesh
-
-    parts = []
-    for k in range(steps):
-        h = (k + 1) * step_height
-        b = trimesh.creation.box(extents=(width, h, step_depth))
-        b.apply_translation((0.0, h / 2.0, -(k + 0.5) * step_depth))
-        parts.append(b)
-    return _arrays(trimesh.util.concatenate(parts))
+    heights = (np.arange(steps) + 1) * step_height
+    return _placed(
+        [(box((width, h, step_depth)), (0.0, h / 2.0, -(k + 0.5) * step_depth)) for k, h in enumerate(heights)]
+    )
 
 
 def heightfield(
