@@ -345,6 +345,84 @@ def _write_report(run_dir: Path) -> None:
         print(f"aobench: warning: no report: {exc}", file=sys.stderr)
 
 
+class Execution:
+    """What ``execute`` has done so far: the rows in the order their tasks finished, each failed
+    reference's message by its key, and the seconds its tasks took. Filled as tasks finish, so a
+    caller stopped midway (Ctrl-C) keeps what finished."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict] = []
+        self.reference_errors: dict[str, str] = {}
+        self.task_seconds = 0.0
+
+
+def execute(
+    plan: Plan,
+    pool,
+    references: list[ReferenceJob],
+    runs: list[MethodJob],
+    done: Execution | None = None,
+    *,
+    fresh_after: float | None = None,
+    run_dir: Path | None = None,
+    on_row=None,
+    bar: _Progress | None = None,
+) -> Execution:
+    """Run ``references``, then ``runs`` (jobs of ``plan``) through the executor ``pool`` into the plan's
+    store, one row per run: what the store holds intact is read back unless ``fresh_after`` is set
+    (``--force``), a run whose reference or native reference failed is a failed row, and temporal frames run
+    after the frames they read (``_waves``). ``aobench run`` and ``aobench tune`` both run their jobs here
+    (README, "Tuning": a trial is a run). ``run_dir``: copy each run's output there (the row's ``image``);
+    ``on_row``: called with each row as it is made (the run folder's ``rows.jsonl``); ``done``: the
+    Execution to fill, for a caller that keeps what finished when it is stopped."""
+    done = done if done is not None else Execution()
+    bar = bar or _Progress(0, enabled=False)
+    force = fresh_after is not None
+
+    def emit(row: dict) -> None:
+        done.rows.append(row)
+        if on_row is not None:
+            on_row(row)
+
+    def image(job: MethodJob) -> str | None:
+        return _image(job, plan, run_dir) if run_dir is not None else None
+
+    pending_refs = [r for r in references if force or not _reference_cached(r, plan)]
+    bar.advance(len(references) - len(pending_refs))
+    bar.describe("references")
+    for ref, outcome, result in pool.map([(r, reference_task(r, plan, fresh_after)) for r in pending_refs]):
+        if outcome == "ok":
+            done.task_seconds += result.task_time_s
+        else:
+            done.reference_errors[ref.key] = f"the view's reference {outcome}: {result}"
+        bar.advance()
+    pending_runs = []
+    for job in runs:
+        errors = done.reference_errors
+        failed = [errors[r.key] for r in (job.reference, job.native) if r and r.key in errors]
+        if failed:
+            emit(_row(job, plan, "failed", failed[0], None, None))
+            bar.advance()
+            continue
+        cached = None if force else _cached(job, plan)
+        if cached is None:
+            pending_runs.append(job)
+            continue
+        emit(_row(job, plan, "ok", None, cached, image(job)))
+        bar.advance()
+    bar.describe("method runs")
+    for wave in _waves(pending_runs):
+        for job, outcome, result in pool.map([(j, run_task(j, plan, fresh_after)) for j in wave]):
+            bar.describe(f"{job.method} {job.view.label}")
+            if outcome == "ok":
+                done.task_seconds += result.task_time_s
+                emit(_row(job, plan, "ok", None, result, image(job)))
+            else:
+                emit(_row(job, plan, outcome, str(result), None, None))
+            bar.advance()
+    return done
+
+
 def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address: str | None) -> RunResult:
     run_id = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
     run_dir = contained(plan.output, plan.output / plan.name / run_id)
@@ -371,23 +449,16 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
     }
     write_manifest(run_dir, manifest)
     log = RowLog(run_dir)
-    rows: list[dict] = []
+    done = Execution()  # filled as tasks finish, so an interrupted run keeps what finished
+    rows, reference_errors = done.rows, done.reference_errors
     store = plan.store
-    reference_errors: dict[str, str] = {}
     t_start = time.perf_counter()
-    task_seconds = 0.0
     bar = _Progress(len(plan.references) + len(plan.runs), enabled=progress)
     order = {job.key: i for i, job in enumerate(plan.runs)}
-
-    def emit(row: dict) -> None:
-        rows.append(row)
-        log.append(row)
 
     pool = None
     status, fault = "complete", None
     try:
-        pending_refs = [r for r in plan.references if force or not _reference_cached(r, plan)]
-        bar.advance(len(plan.references) - len(pending_refs))
         pool = make_executor(
             executor or plan.spec.executor,
             str(store.root),
@@ -398,37 +469,8 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
         if getattr(pool, "cluster", None) is not None:  # the Ray cluster's nodes (README, "Ray")
             manifest["cluster"] = pool.cluster
             write_manifest(run_dir, manifest)
-        bar.describe("references")
-        for ref, outcome, result in pool.map([(r, reference_task(r, plan, fresh_after)) for r in pending_refs]):
-            if outcome == "ok":
-                task_seconds += result.task_time_s
-            else:
-                reference_errors[ref.key] = f"the view's reference {outcome}: {result}"
-            bar.advance()
-
-        pending_runs = []
-        for job in plan.runs:
-            failed = [reference_errors[r.key] for r in (job.reference, job.native) if r and r.key in reference_errors]
-            if failed:
-                emit(_row(job, plan, "failed", failed[0], None, None))
-                bar.advance()
-                continue
-            cached = None if force else _cached(job, plan)
-            if cached is None:
-                pending_runs.append(job)
-                continue
-            emit(_row(job, plan, "ok", None, cached, _image(job, plan, run_dir)))
-            bar.advance()
-        bar.describe("method runs")
-        for wave in _waves(pending_runs):
-            for job, outcome, result in pool.map([(j, run_task(j, plan, fresh_after)) for j in wave]):
-                bar.describe(f"{job.method} {job.view.label}")
-                if outcome == "ok":
-                    task_seconds += result.task_time_s
-                    emit(_row(job, plan, "ok", None, result, _image(job, plan, run_dir)))
-                else:
-                    emit(_row(job, plan, outcome, str(result), None, None))
-                bar.advance()
+        execute(plan, pool, plan.references, plan.runs, done, fresh_after=fresh_after, run_dir=run_dir,
+                on_row=log.append, bar=bar)  # fmt: skip
     except (KeyboardInterrupt, _Stop):
         status = "interrupted"
     except UserError as exc:  # the worker cannot start, the disk is full: keep what finished, say why
@@ -458,7 +500,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
             "status": status,
             "finished": datetime.now(timezone.utc).isoformat(),
             "wall_time_s": time.perf_counter() - t_start,
-            "task_time_s": task_seconds,
+            "task_time_s": done.task_seconds,
             "rows": len(rows),
             "failures": failures,
             "status_counts": {s: int(n) for s, n in table["status"].value_counts().items()} if len(table) else {},

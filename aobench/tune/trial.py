@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from aobench.experiment.plan import make_plan
-from aobench.experiment.runner import _cached, _reference_cached, _row, reference_task, run_task
+from aobench.experiment.runner import execute
 
 
 @dataclass
@@ -46,27 +46,8 @@ class Evaluator:
         )
         used = self.train | self.test
         refs = [r for r in plan.references if r.view.folder in used]
-        failed: dict[str, str] = {}
-        pending = [r for r in refs if not _reference_cached(r, plan)]
-        for ref, outcome, result in self.pool.map([(r, reference_task(r, plan, None)) for r in pending]):
-            if outcome != "ok":
-                failed[ref.key] = f"the view's reference {outcome}: {result}"
-        rows, todo = [], []
-        for job in (j for j in plan.runs if j.view.folder in used):
-            bad = [failed[r.key] for r in (job.reference, job.native) if r and r.key in failed]
-            cached = None if bad else _cached(job, plan)
-            if bad:
-                rows.append(_row(job, plan, "failed", bad[0], None, None))
-            elif cached is not None:
-                rows.append(_row(job, plan, "ok", None, cached, None))
-            else:
-                todo.append(job)
-        for job, outcome, result in self.pool.map([(j, run_task(j, plan, None)) for j in todo]):
-            rows.append(
-                _row(job, plan, "ok", None, result, None)
-                if outcome == "ok"
-                else _row(job, plan, outcome, str(result), None, None)
-            )
+        runs = [j for j in plan.runs if j.view.folder in used]
+        rows = execute(plan, self.pool, refs, runs).rows
         return self._summary(plan.runs[0].params if plan.runs else {}, rows)
 
     def _summary(self, params: dict[str, Any], rows: list[dict]) -> Evaluation:
