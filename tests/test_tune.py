@@ -15,12 +15,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aobench.cli import main
+from aobench.definition import AODefinition
 from aobench.errors import ConfigError, ParamError
 from aobench.experiment import make_plan
 from aobench.experiment.schema import SplitSpec, TuneSpec
 from aobench.methods import GLScreenMethod, Param, discover
 from aobench.methods.api import check_declaration
-from aobench.methods.params import DeclarationError
+from aobench.methods.params import PRESETS, DeclarationError
 from aobench.tune import tune
 from aobench.tune.space import search_space
 from aobench.tune.split import split_views
@@ -369,3 +370,30 @@ def test_experiments_name_presets_resolved_at_plan_time(tmp_path):
         assert job.params == hbao.canonical(hbao.resolve({**hbao.presets[preset], "jitter": "none"}))
     with pytest.raises(ConfigError, match=r"methods\[0\]\.params: method 'hbao' has no preset 'ultra'"):
         make_plan({**base, "methods": [{"name": "hbao", "params": {"preset": "ultra"}}]})
+
+
+# The path tracer is the reference's own estimator (README "The AO definition and the ground truth"):
+# its settings are chosen by the error they reach, not tuned against its own output, so it has no presets.
+UNTUNED = {"pathtraced"}
+
+
+def test_every_built_in_method_declares_low_medium_high_presets_that_resolve():
+    registry = discover()
+    built_in = {
+        name: cls
+        for name, cls in registry.of_kind("method").items()
+        if registry.origins[name].startswith("built-in") and name not in UNTUNED
+    }
+    # the methods README "Built-in methods" documents, so the test cannot pass on an empty registry
+    assert set(built_in) >= {"hbao", "gtao", "vbao", "ssao", "sao", "alchemy", "hbao_plus"}
+    definition = AODefinition(radius=1.0, falloff="linear", weighting="uniform")
+    for name, cls in built_in.items():
+        assert set(cls.presets) == set(PRESETS), name
+        chosen = []
+        for preset in PRESETS:
+            values = cls.presets[preset]
+            resolved = cls.resolve({"preset": preset}, definition)  # validates every value against its Param
+            assert {k: resolved[k] for k in values} == dict(values), (name, preset)
+            assert resolved == cls.resolve(dict(values), definition), (name, preset)
+            chosen.append(cls.canonical(resolved))
+        assert len({json.dumps(s, sort_keys=True) for s in chosen}) == 3, f"{name}: two presets are one setting"

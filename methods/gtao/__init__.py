@@ -14,6 +14,8 @@ with no falloff and cosine weighting. ``oracle.py`` is the same arithmetic in Nu
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
@@ -50,6 +52,35 @@ class GTAOMethod(GLScreenMethod):
         ),
         *jitter_params("per-pixel slice rotation and step jitter"),
     )
+    # chosen by `aobench tune` on the training views of experiments/tune_gtao.yaml (128 x 96, rmse_native): the
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (README
+    # "Built-in methods", where their held-out errors are)
+    presets: ClassVar[dict] = {
+        "low": {
+            "falloff_range": 0.0971,
+            "jitter": "hash",
+            "max_radius_px": 2880.0,
+            "slices": 1,
+            "steps": 2,
+            "thickness": 0.223,
+        },
+        "medium": {
+            "falloff_range": 0.0971,
+            "jitter": "hash",
+            "max_radius_px": 4.02,
+            "slices": 1,
+            "steps": 11,
+            "thickness": 0.132,
+        },
+        "high": {
+            "falloff_range": 0.0602,
+            "jitter": "none",
+            "max_radius_px": 871.0,
+            "slices": 6,
+            "steps": 7,
+            "thickness": 0.667,
+        },
+    }
 
 
 register_method(GTAOMethod)

@@ -30,6 +30,8 @@ obscurance (no AO definition): the benchmark scores it after a fitted power rema
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.params import max_radius_px_param, radius_param
 
@@ -57,6 +59,35 @@ class HBAOPlusMethod(GLScreenMethod):
         Param("deinterleave", bool, True, "rotation and jitter from the pixel's place in a 4x4 tile (HBAO+'s layers)"),
         Param("seed", int, 0, "seed of the rotations and step jitters", range=(0, 2**31 - 1)),
     )
+    # chosen by `aobench tune` on the training views of experiments/tune_hbao_plus.yaml (128 x 96, rmse): the
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms (the defaults) and 10..20 ms
+    # (README "Built-in methods", where their held-out errors are)
+    presets: ClassVar[dict] = {
+        "low": {
+            "bias": 0.6,
+            "deinterleave": True,
+            "directions": 11,
+            "intensity": 2.14,
+            "max_radius_px": 61.0,
+            "steps": 1,
+        },
+        "medium": {
+            "bias": 0.1,
+            "deinterleave": True,
+            "directions": 8,
+            "intensity": 2.0,
+            "max_radius_px": 128.0,
+            "steps": 4,
+        },
+        "high": {
+            "bias": 0.544,
+            "deinterleave": True,
+            "directions": 9,
+            "intensity": 4.31,
+            "max_radius_px": 747.0,
+            "steps": 10,
+        },
+    }
 
 
 register_method(HBAOPlusMethod)

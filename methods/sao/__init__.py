@@ -34,7 +34,7 @@ same arithmetic (chain included) in NumPy float32.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.api import Frame, Pass
@@ -102,6 +102,14 @@ class SAOMethod(GLScreenMethod):
         Param("max_radius_px", float, 256.0, "clamp of the radius projected to pixels", range=(1.0, 16384.0)),
         Param("seed", int, 0, "seed of the per-pixel rotation", range=(0, 2**31 - 1)),
     )
+    # chosen by `aobench tune` on the training views of experiments/tune_sao.yaml (128 x 96, rmse): the
+    # setting of least training error among the trials timed within 5 ms (the defaults, the only one), 5..10 ms
+    # and 10..20 ms (README "Built-in methods", where their held-out errors are)
+    presets: ClassVar[dict] = {
+        "low": {"beta": 0.01, "k": 1.0, "max_radius_px": 256.0, "samples": 11, "sigma": 1.0, "turns": 7},
+        "medium": {"beta": 0.148, "k": 2.0, "max_radius_px": 3230.0, "samples": 17, "sigma": 0.577, "turns": 13},
+        "high": {"beta": 0.131, "k": 2.0, "max_radius_px": 3230.0, "samples": 37, "sigma": 0.577, "turns": 5},
+    }
 
     def __init__(self) -> None:
         super().__init__()

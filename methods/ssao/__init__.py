@@ -40,6 +40,7 @@ A hit pixel whose own depth is invalid reads 1 (nothing is known about it).
 from __future__ import annotations
 
 import functools
+from typing import ClassVar
 
 import numpy as np
 
@@ -147,6 +148,35 @@ class SSAOMethod(GLScreenMethod):
         ),
         Param("seed", int, 0, "seed of the kernel points and the noise tile", range=(0, 2**31 - 1)),
     )
+    # chosen by `aobench tune` on the training views of experiments/tune_ssao.yaml (128 x 96, rmse): the
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (README
+    # "Built-in methods", where their held-out errors are)
+    presets: ClassVar[dict] = {
+        "low": {
+            "bias": 0.00235,
+            "kernel": "hemisphere",
+            "noise": "none",
+            "range_check": True,
+            "samples": 17,
+            "texel_plane": False,
+        },
+        "medium": {
+            "bias": 0.207,
+            "kernel": "hemisphere",
+            "noise": "none",
+            "range_check": True,
+            "samples": 21,
+            "texel_plane": True,
+        },
+        "high": {
+            "bias": 0.207,
+            "kernel": "hemisphere",
+            "noise": "none",
+            "range_check": True,
+            "samples": 63,
+            "texel_plane": True,
+        },
+    }
 
     def defines(self, frame, params):
         d = super().defines(frame, params)

@@ -15,6 +15,8 @@ than the scene it is a height field, as GTAO. ``oracle.py`` is the same arithmet
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
@@ -54,6 +56,14 @@ class VBAOMethod(GLScreenMethod):
         ),
         *jitter_params("per-pixel slice rotation and step jitter"),
     )
+    # chosen by `aobench tune` on the training views of experiments/tune_vbao.yaml (128 x 96, rmse_native): no
+    # trial was timed within 10 ms, so `low` is the fastest trial and medium and high are the settings of least
+    # training error timed within 10..20 ms and 20..40 ms (README "Built-in methods", with held-out errors)
+    presets: ClassVar[dict] = {
+        "low": {"jitter": "hash", "max_radius_px": 13.0, "slices": 2, "steps": 2, "thickness": 4.12},
+        "medium": {"jitter": "interleaved4x4", "max_radius_px": 13.1, "slices": 2, "steps": 10, "thickness": 0.24},
+        "high": {"jitter": "hash", "max_radius_px": 35.8, "slices": 3, "steps": 4, "thickness": 3.87},
+    }
 
 
 register_method(VBAOMethod)
