@@ -1,6 +1,6 @@
 """Plan an experiment: validate everything, expand the sweeps, and key every task by its inputs.
 
-The whole plan is made and checked before anything renders (STYLE.md: fail early, with the
+The whole plan is made and checked before anything renders (fail early, with the
 file and the key path). One G-buffer per scene and camera with the union of the channels the
 experiment's methods read; one reference per scene, camera and AO definition; one method run
 per scene, camera, method and parameter setting (seeds and jitter modes are parameters).

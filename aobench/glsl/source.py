@@ -1,6 +1,6 @@
 """Load a GLSL file with ``#include "name.glsl"`` resolved and ``#define``s injected from Python.
 
-Python is the single source of shader constants (STYLE.md): a method passes its parameters
+Python is the single source of shader constants: a method passes its parameters
 as defines; the .glsl files never repeat them. Includes are looked up beside the including
 file first, then in this folder (aobench/glsl: hash functions, position reconstruction),
 and each file is included once.

@@ -1,7 +1,7 @@
 """Method parameters, declared once: name, type, default, allowed range, one line of meaning.
 
 Validation, the `aobench list` table, the README's parameter tables and the experiment
-schema all read the same declaration (STYLE.md, "Declare each parameter once").
+schema all read the same declaration, so they cannot disagree.
 """
 
 from __future__ import annotations
@@ -221,9 +221,8 @@ def check_unused_when(owner: str, declared: tuple[Param, ...]) -> None:
             raise DeclarationError(f"{where}: unused_when value is invalid ({exc})") from None
 
 
-
 # The parameters that the screen-space horizon methods (hbao, hbao_plus, gtao, vbao) declare alike,
-# declared here once (STYLE.md, "Declare each parameter once").
+# declared here once so their ranges and wording cannot drift apart.
 JITTER_CHOICES = ("none", "hash", "interleaved4x4", "spatiotemporal")  # aobench/glsl/jitter.glsl's modes
 
 
