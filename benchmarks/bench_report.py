@@ -41,10 +41,16 @@ def timed_report(run_dir: Path, out: Path, formats: str | None, source: Path | N
     folder holding another `aobench` package to run instead of this checkout's."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    command = [sys.executable, "-m", "aobench", "report", str(run_dir), "--out", str(out)]
+    command = [sys.executable, "-m", "aobench", "report", str(Path(run_dir).resolve()), "--out", str(Path(out).resolve())]
     env = {**os.environ, "PYTHONPATH": str(source)} if source is not None else None
+    # `python -m` puts the working directory first on sys.path, before PYTHONPATH: run from the
+    # baseline's folder, or a checkout's own aobench/ would shadow it (both would time this code).
     subprocess.run(
-        command + (["--formats", formats] if formats else []), check=True, stdout=subprocess.DEVNULL, env=env
+        command + (["--formats", formats] if formats else []),
+        check=True,
+        stdout=subprocess.DEVNULL,
+        env=env,
+        cwd=source if source is not None else ROOT,
     )
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
