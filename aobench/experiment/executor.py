@@ -132,7 +132,10 @@ class LocalExecutor:
                     pass
             if self.proc.poll() is None:
                 self.proc.kill()
-                self.proc.wait(5)
+                try:
+                    self.proc.wait(30)
+                except subprocess.TimeoutExpired:
+                    pass  # killed: on a machine this busy its exit can lag; closing must not raise over the run
         if self.conn is not None:
             self.conn.close()
         self.proc = self.conn = None
