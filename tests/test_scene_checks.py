@@ -25,6 +25,11 @@ ROOT = Path(__file__).resolve().parent.parent
 CAMERA = {"name": "main", "eye": [0, 2, 5], "target": [0, 0, 0], "resolution": [16, 12]}
 TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 
+PLY_HEADER = (
+    "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+    "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+)
+
 # file name -> (contents, what the message must say)
 BAD_MESHES = {
     "empty.obj": ("", "mesh has no faces"),
@@ -32,8 +37,13 @@ BAD_MESHES = {
     "nan.obj": (TRIANGLE + "v nan 0 0\nf 1 2 3\nf 1 2 4\n", "mesh has 1 vertices with NaN or infinite coordinates"),
     "inf.obj": (TRIANGLE + "v 0 inf 0\nf 1 2 4\n", "mesh has 1 vertices with NaN or infinite coordinates"),
     "index.obj": (TRIANGLE + "f 1 2 7\n", "face index 7 does not name one of the 3 vertices read"),
-    # read by trimesh, which refuses it in its own words: vertex 5 of 3 (0-based) does not exist
-    "index.off": ("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", "face index outside the range of its vertices"),
+    # aobench's OFF reader (0-based indices): vertex 5 of 3 does not exist, said with the file's line
+    "index.off": (
+        "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n",
+        "index.off:6: face index 5 does not name one of the 3 vertices",
+    ),
+    # read by trimesh, then refused by meshio.mesh_problem
+    "index.ply": (PLY_HEADER + "0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", "face indices outside the 3 vertices"),
     "degenerate.obj": (TRIANGLE + "v 2 0 0\nf 1 2 4\n", "every face of the mesh is degenerate (zero area)"),
 }
 
@@ -128,9 +138,9 @@ def test_run_dry_run_refuses_a_bad_mesh_with_one_message(tmp_path, capsys):
 def test_the_check_of_a_good_mesh_is_kept_by_content_hash(tmp_path):
     """A second planning process reads the verdict from the cache and never imports trimesh (whose
     import alone costs more than a cached rerun); a changed file is checked afresh."""
-    mesh = tmp_path / "box.off"
+    mesh = tmp_path / "box.ply"  # PLY: a format read through trimesh
     trimesh.creation.box(extents=(1, 2, 3)).export(mesh)
-    scene = _scene(tmp_path, [{"shape": "mesh", "path": "box.off"}])
+    scene = _scene(tmp_path, [{"shape": "mesh", "path": "box.ply"}])
     probe = (
         "import sys, json; from aobench.scene import load_scene; "
         f"load_scene({str(scene)!r}, geometry=False); print(json.dumps('trimesh' in sys.modules))"
@@ -143,7 +153,7 @@ def test_the_check_of_a_good_mesh_is_kept_by_content_hash(tmp_path):
 
     assert plan() is True  # first time: read through trimesh
     assert plan() is False  # then from the cache
-    mesh.write_text(BAD_MESHES["index.off"][0])
+    mesh.write_text(BAD_MESHES["index.ply"][0])
     with pytest.raises(subprocess.CalledProcessError) as info:
         plan()
-    assert BAD_MESHES["index.off"][1] in info.value.stderr
+    assert BAD_MESHES["index.ply"][1] in info.value.stderr

@@ -89,8 +89,9 @@ def read_off(path: Path) -> tuple[np.ndarray, np.ndarray]:
             idx = [int(x) for x in parts[1 : 1 + int(parts[0])]]
             if len(idx) < 3 or len(idx) != int(parts[0]):
                 raise ValueError("a face needs at least three corners, as many as its count says")
-            if not all(0 <= i < n_vertices for i in idx):
-                raise ValueError(f"a face index does not name one of the {n_vertices} vertices")
+            bad = [i for i in idx if not 0 <= i < n_vertices]
+            if bad:
+                raise ValueError(f"face index {bad[0]} does not name one of the {n_vertices} vertices")
             faces.extend((idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1))
     except (ValueError, IndexError) as exc:
         raise MeshFileError(f"{path}:{lineno}: {exc}") from None
