@@ -559,9 +559,11 @@ def _reference_cached(ref: ReferenceJob, plan: Plan) -> bool:
 
 
 def _cached(job: MethodJob, plan: Plan) -> RunOutcome | None:
-    """The stored outcome of a method run: its output and its score both intact, or None."""
-    run = plan.store.get("run", job.key)
-    score = plan.store.get("score", job.score_key) if run is not None else None
+    """The stored outcome of a method run: its output and its score both intact, or None. Only their
+    metadata is read: the arrays are checked against their checksums, not decoded (the run folder's copy
+    takes their bytes as they are)."""
+    run = plan.store.get("run", job.key, decode=False)
+    score = plan.store.get("score", job.score_key, decode=False) if run is not None else None
     if run is None or score is None or not isinstance(score.metadata.get("metrics"), dict):
         return None
     return RunOutcome(run.metadata, score.metadata["metrics"], cache_hit=True)
