@@ -184,13 +184,15 @@ def _row(job: MethodJob, plan: Plan, status: str, error: str | None, outcome: Ru
 # ---------------------------------------------------------------- the run folder's images
 
 
-def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path) -> str | None:
+def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path, entry=None) -> str | None:
     """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
     (not a score's FLIP map), its PNG preview; the run folder's relative path of the .npz, or None
-    when the entry is not intact."""
+    when the entry is not intact. ``entry``: the entry already read and checked (a cached run's),
+    so it is not read again."""
     from aobench.output import write_accessibility
 
-    entry = plan.store.get(kind, key, decode=False)  # copied as bytes: decoded only to encode a preview
+    if entry is None:  # copied as bytes: decoded only to encode a preview
+        entry = plan.store.get(kind, key, decode=False)
     if entry is None or entry.npz is None:
         return None
     name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
@@ -217,11 +219,14 @@ def _definition_name(kind: str, d, plan: Plan) -> str:
     return kind if d == plan.definition else f"{kind}-r{d.radius:g}-{d.falloff}-{d.weighting}"
 
 
-def _image(job: MethodJob, plan: Plan, run_dir: Path) -> str | None:
+def _image(job: MethodJob, plan: Plan, run_dir: Path, stored=None) -> str | None:
+    """Copy a run's image and its score's FLIP map into the run folder; ``stored``: the (run, score)
+    entries ``_cached`` has read and checked, else they are read here."""
+    run, score = stored or (None, None)
     stem = Path("images") / job.view.folder / f"{job.method}-{job.key[:12]}"
-    name = _copy_entry(plan, run_dir, "run", job.key, stem)
+    name = _copy_entry(plan, run_dir, "run", job.key, stem, run)
     if name is not None:  # the score's FLIP map, for the report's grid (a score stored without one: none)
-        _copy_entry(plan, run_dir, "score", job.score_key, Path(flip_map_file(name)).with_suffix(""))
+        _copy_entry(plan, run_dir, "score", job.score_key, Path(flip_map_file(name)).with_suffix(""), score)
     return name
 
 
@@ -384,8 +389,8 @@ def execute(
         if on_row is not None:
             on_row(row)
 
-    def image(job: MethodJob) -> str | None:
-        return _image(job, plan, run_dir) if run_dir is not None else None
+    def image(job: MethodJob, stored=None) -> str | None:
+        return _image(job, plan, run_dir, stored) if run_dir is not None else None
 
     pending_refs = [r for r in references if force or not _reference_cached(r, plan)]
     bar.advance(len(references) - len(pending_refs))
@@ -408,7 +413,8 @@ def execute(
         if cached is None:
             pending_runs.append(job)
             continue
-        emit(_row(job, plan, "ok", None, cached, image(job)))
+        outcome, stored = cached
+        emit(_row(job, plan, "ok", None, outcome, image(job, stored)))
         bar.advance()
     bar.describe("method runs")
     for wave in _waves(pending_runs):
@@ -558,15 +564,15 @@ def _reference_cached(ref: ReferenceJob, plan: Plan) -> bool:
     )
 
 
-def _cached(job: MethodJob, plan: Plan) -> RunOutcome | None:
-    """The stored outcome of a method run: its output and its score both intact, or None. Only their
-    metadata is read: the arrays are checked against their checksums, not decoded (the run folder's copy
-    takes their bytes as they are)."""
+def _cached(job: MethodJob, plan: Plan):
+    """The stored outcome of a method run and its (run, score) store entries, both intact, or None. The
+    arrays are checked against their checksums, not decoded: the run folder's copy takes these entries'
+    bytes as they are, without reading them again."""
     run = plan.store.get("run", job.key, decode=False)
     score = plan.store.get("score", job.score_key, decode=False) if run is not None else None
     if run is None or score is None or not isinstance(score.metadata.get("metrics"), dict):
         return None
-    return RunOutcome(run.metadata, score.metadata["metrics"], cache_hit=True)
+    return RunOutcome(run.metadata, score.metadata["metrics"], cache_hit=True), (run, score)
 
 
 def print_plan(plan: Plan, file=None) -> None:

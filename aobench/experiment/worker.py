@@ -189,7 +189,7 @@ class Worker:
         # stored only now that scoring succeeded: a run that cannot be scored is never cached
         if cached is None:
             self.store.put("run", task.key, {"accessibility": accessibility}, meta)
-        if stage is not None and self.store.get("run", task.stage_key) is None:
+        if stage is not None and self.store.get("run", task.stage_key, decode=False) is None:
             self.store.put("run", task.stage_key, {"accessibility": stage[0]}, stage[1])
         # The FLIP map beside the score (float32: its mean matches the stored flip to 1e-7), so the
         # report's image grid reads it instead of computing FLIP again (README "Reports", "Speed").

@@ -112,7 +112,6 @@ PATH_COLUMNS = {
 
 def tidy_paths(rows: list[dict[str, Any]]):
     """The per-path table of ``rows`` with PATH_COLUMNS' order and dtypes, then the parameter columns."""
-
     params = sorted({k for row in rows for k in row if k.startswith("param_")})
     return _typed_table(rows, [*PATH_COLUMNS, *params], PATH_COLUMNS)
 
@@ -154,7 +153,6 @@ def params_json(params: dict[str, Any]) -> str:
 
 def tidy_table(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
     """The results table of ``rows`` with the contract's column order and dtypes."""
-
     fixed = column_dtypes(metrics)
     params = sorted({k for row in rows for k in row if k.startswith("param_")})
     scores = (*(m for m in METRIC_COLUMNS if m in metrics), *NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)
