@@ -1,9 +1,9 @@
 """Benchmark of the report (prints figures; not a test).
 
 The time `aobench report RUN_DIR` takes on a run of experiments/default.yaml (the report `aobench
-run` writes at the end), as a whole process (imports included): the default (PNG figures) and
-`--formats png,svg,pdf` (every format, what the report wrote before PNG became the default),
-measured side by side, interleaved, `--rounds` times each; wall time and the child's CPU time
+run` writes at the end), as a whole process (imports included): the default (each figure in its own
+format: SVG) and `--formats png,svg,pdf` (PNG and PDF copies converted from the SVG too), measured
+side by side, interleaved, `--rounds` times each; wall time and the child's CPU time
 (user + sys, less sensitive to other load on the machine). Target: at most 3 s wall on 2 cores.
 The machine's load (`uptime`) is printed before and after.
 
@@ -86,9 +86,9 @@ def main() -> int:
             run_dir = next(out.glob("*/*/manifest.json")).parent
         print(f"run folder: {run_dir}; {os.cpu_count()} cores")
         print(f"before: {uptime()}")
-        kinds = {"default (png)": (None, None), "--formats png,svg,pdf": ("png,svg,pdf", None)}
+        kinds = {"default": (None, None), "--formats png,svg,pdf": ("png,svg,pdf", None)}
         if args.baseline_src is not None:
-            kinds["baseline default (png)"] = (None, args.baseline_src.resolve())
+            kinds["baseline default"] = (None, args.baseline_src.resolve())
         results: dict[str, list[tuple[float, float]]] = {k: [] for k in kinds}
         for r in range(args.rounds):
             for i, (label, (formats, source)) in enumerate(kinds.items()):
@@ -101,14 +101,14 @@ def main() -> int:
                 f"{label:24s} wall median {statistics.median(walls):6.2f} s (min {min(walls):.2f}), "
                 f"CPU median {statistics.median(cpus):6.2f} s over {len(times)} rounds"
             )
-        default = statistics.median(w for w, _ in results["default (png)"])
+        default = statistics.median(w for w, _ in results["default"])
         every = statistics.median(w for w, _ in results["--formats png,svg,pdf"])
         print(f"default / every format: {default / every:.2f}; target: default <= 3 s wall on 2 cores")
         if args.baseline_src is not None:
-            base = results["baseline default (png)"]
+            base = results["baseline default"]
             print(
                 f"baseline / this, default: wall {statistics.median(w for w, _ in base) / default:.2f}x, CPU "
-                f"{statistics.median(c for _, c in base) / statistics.median(c for _, c in results['default (png)']):.2f}x"
+                f"{statistics.median(c for _, c in base) / statistics.median(c for _, c in results['default']):.2f}x"
             )
     return 0
 

@@ -331,20 +331,27 @@ def test_sweep_data_is_the_mean_and_spread_over_seeds(tiny):
     assert {r["line"] for r in ssao} == {"noise=none", "noise=4x4"} and {r["seeds"] for r in ssao} == {"1"}
 
 
-def test_figures_are_written_as_png_by_default(tiny):
-    """aobench run's report writes PNG only (SVG and PDF on request: tests/test_report_paper.py)."""
-    import imageio.v3 as iio
+def test_figures_are_written_as_svg_by_default(tiny):
+    """aobench run's report writes each figure as SVG only (PNG and PDF on request:
+    tests/test_report_paper.py): well-formed, sized, with its labels as text."""
+    import xml.etree.ElementTree as ET
 
     _tmp, _spec, _table, run_dir, _html = tiny
     figures = run_dir / "report" / "figures"
-    names = sorted({p.stem for p in figures.glob("*.png")})
+    names = sorted({p.stem for p in figures.glob("*.svg")})
     for _scene, _camera, view_id in VIEWS:
         for kind in ("time_error", "grid", "sweep"):
             assert any(n.startswith(f"{kind}__{view_id}") for n in names), (kind, view_id)
+    ns = "{http://www.w3.org/2000/svg}"
     for name in names:
-        png = figures / f"{name}.png"
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and iio.imread(png).shape[0] > 100
-    assert not list(figures.glob("*.svg")) and not list(figures.glob("*.pdf"))
+        root = ET.parse(figures / f"{name}.svg").getroot()
+        assert root.tag == f"{ns}svg" and int(root.get("height")) > 100 and int(root.get("width")) > 100
+        texts = " ".join(t.text or "" for t in root.iter(f"{ns}text"))
+        if name.startswith("time_error"):
+            assert "time per frame, median (ms, log scale)" in texts
+        if name.startswith("grid"):
+            assert "accessibility" in texts and "reference" in texts
+    assert not list(figures.glob("*.png")) and not list(figures.glob("*.pdf"))
 
 
 def test_the_flip_map_averages_to_the_stored_flip(tiny):
@@ -512,11 +519,11 @@ def _assert_loads_cleanly(html: Path, figures: Path, shot: Path) -> None:
     assert all(i["width"] == i["naturalWidth"] for i in page.images), [(i["width"], i["naturalWidth"]) for i in page.images]
     linked = {html.parent / link for link in page.links}
     assert linked and all(p.is_file() for p in linked), sorted(p for p in linked if not p.is_file())
-    assert len(page.images) == len(list(figures.glob("*.png"))) > 0
+    assert len(page.images) == len(list(figures.glob("*.svg"))) > 0
     assert all(
         i["decoded"] and i["complete"] and i["naturalWidth"] > 0 and i["naturalHeight"] > 0 for i in page.images
     ), page.images
-    assert all(i["src"].startswith("data:image/png;base64,") for i in page.images)
+    assert all(i["src"].startswith("data:image/svg+xml;base64,") for i in page.images)
     assert {u for u in page.requests if not u.startswith("data:")} == {html.resolve().as_uri()}
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 10_000
 
@@ -839,6 +846,6 @@ def test_the_decomposition_is_each_methods_best_setting_split_by_the_stored_refe
         assert np.sqrt(np.nanmean(image**2)) == pytest.approx(float(r["repr_rmse"]), rel=1e-6)
         assert float(r["rmse_hf"]) > 0 and float(r["repr_rmse"]) > 0
     figures = sorted(p.name for p in (run_dir / "report" / "figures").glob("decomposition*"))
-    assert figures == ["decomposition.png"]  # one figure for the report, not one per view
+    assert figures == ["decomposition.svg"]  # one figure for the report, not one per view
     md = (run_dir / "report.md").read_text()
-    assert "## Error decomposition" in md and "figures/decomposition.png" in md
+    assert "## Error decomposition" in md and "figures/decomposition.svg" in md

@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -355,21 +356,33 @@ def test_html_links_its_files_and_wraps_tables(synthetic):
     html = files.html.read_text()
     assert f'<a href="report/tables/summary__{_view_id("alpha")}.csv">' in html
     assert f'<a href="report/tables/summary__{_view_id("alpha")}.tex">' in html
-    assert f'<a href="report/figures/grid__{_view_id("alpha")}.png">' in html
+    assert f'<a href="report/figures/grid__{_view_id("alpha")}.svg">' in html
     assert html.count('<div class="scroll"><table>') == html.count("<table>") > 0
 
 
-def test_png_by_default_and_svg_pdf_on_request(synthetic, tmp_path, capsys):
+def test_svg_by_default_and_png_pdf_on_request(synthetic, tmp_path, capsys):
+    """PNG and PDF are converted from the SVG: the PNG has the SVG's size in pixels, the PDF its
+    size at 130 dpi (14-px text is 8 pt)."""
+    import xml.etree.ElementTree as ET
+
+    import imageio.v3 as iio
+
     run_dir, files = synthetic
     figures = files.figures_dir
-    assert sorted({p.suffix for p in figures.iterdir()}) == [".csv", ".png"]
+    assert sorted({p.suffix for p in figures.iterdir()}) == [".csv", ".svg"]
     out = tmp_path / "all"
     assert main([str(run_dir), "--out", str(out), "--formats", "png,svg,pdf"]) == 0
-    assert "as PNG, SVG, PDF" in capsys.readouterr().out
-    names = {p.name for p in (out / "report" / "figures").iterdir()}
+    assert "as PDF, PNG, SVG" in capsys.readouterr().out
+    folder = out / "report" / "figures"
+    names = {p.name for p in folder.iterdir()}
     for stem in (f"grid__{_view_id('alpha')}", f"time_error__{_view_id('beta')}"):
         assert {f"{stem}.png", f"{stem}.svg", f"{stem}.pdf"} <= names
-    assert (out / "report" / "figures" / f"grid__{_view_id('alpha')}.pdf").read_bytes()[:5] == b"%PDF-"
+        svg = ET.parse(folder / f"{stem}.svg").getroot()
+        assert iio.imread(folder / f"{stem}.png").shape[:2] == (int(svg.get("height")), int(svg.get("width")))
+        pdf = (folder / f"{stem}.pdf").read_bytes()
+        assert pdf[:5] == b"%PDF-"
+        box = re.search(rb"/MediaBox \[ ?0 0 ([0-9.]+) ([0-9.]+) ?\]", pdf)
+        assert box and float(box[1]) == pytest.approx(int(svg.get("width")) * 72 / 130, abs=1.0)
     assert main([str(run_dir), "--out", str(tmp_path / "x"), "--formats", "png,tiff"]) == 1
     assert "--formats: 'png,tiff'" in capsys.readouterr().err
 
@@ -404,6 +417,20 @@ def test_the_zoom_window_is_the_worst_region():
     assert zoom_window(error, 64) == (0, 0, 20)  # never larger than the image
 
 
+def test_a_run_report_draws_its_figures_without_matplotlib(synthetic, tmp_path):
+    """The run report's plots and grids are SVG written by aobench.report.chart (README "Reports",
+    "Speed"): writing one imports no matplotlib (only the tuning and temporal sections still do)."""
+    run_dir, _files = synthetic
+    script = (
+        "import sys; from aobench.report import write_report; "
+        f"files = write_report({str(run_dir)!r}, {str(tmp_path / 'out')!r}); "
+        "print(len(files.figures), sorted({m.split('.')[0] for m in sys.modules if m.startswith('matplotlib')}))"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    count, modules = out.stdout.strip().split(" ", 1)
+    assert int(count) > 0 and modules == "[]", out.stdout
+
+
 def test_building_the_cli_parser_imports_no_report_or_plotting_module():
     """`aobench --help` and `aobench run` build the whole parser; the report and the stress suite
     load only when their verb runs (matplotlib and pandas only when a report is written)."""
@@ -429,18 +456,24 @@ def test_time_error_plot_is_log_log_with_a_marker_per_method_and_interval_bars(s
     run = load_run(run_dir)
     rows = run.table[run.table["view"] == _view_id("alpha")]
     fig = time_error_figure(rows, "rmse", "alpha", "Test CPU", 0.01)
-    fig.canvas.draw()
+    svg = fig.svg()  # fits the scales
     (ax,) = fig.axes
-    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
-    legend = fig.legends[0]
-    labels = [t.get_text() for t in legend.get_texts()]
+    assert ax.x.log and ax.y.log and ax.x.base == ax.y.base == 10
+    labels = [e.label for e in ax.legend_entries]
     assert [label.split(" ")[0] for label in labels] == ["fast", "partial", "pathtraced", "reference"]
-    markers = {h.get_paths()[0].vertices.tobytes() for h in legend.legend_handles[:3]}
-    assert len(markers) == 3  # three shapes, not one shape in three colours
-    assert legend.get_window_extent().x0 >= ax.get_window_extent().x1  # right of the axes
-    bars = [seg for c in ax.collections for seg in getattr(c, "get_segments", lambda: [])()]
+    assert len({e.marker for e in ax.legend_entries[:3]}) == 3  # three shapes, not one shape in three colours
+    x0, _y0, width, _ = ax.box
+    legend_x = float(re.search(r'<rect x="([0-9.]+)" y="([0-9.]+)" width="[0-9.]+" height="[0-9.]+" fill="white" fill-opacity', svg)[1])
+    assert legend_x >= x0 + width  # right of the axes
     spans = {
-        (round(float(s[0][0]), 9), round(float(s[1][0]), 9), round(float(s[0][1]), 9)) for s in bars if len(s) == 2
+        (round(float(lo), 9), round(float(hi), 9), round(float(y), 9))
+        for kind, _x, ys, kw in ax.items
+        if kind == "xerr"
+        for lo, hi, y in zip(kw["low"], kw["high"], ys, strict=True)
     }
     assert (5.4, 6.6, 0.06) in spans and (0.45, 0.55, 0.11) in spans
-    assert any(list(line.get_ydata()) == [0.01, 0.01] for line in ax.get_lines())
+    assert any(kind == "hline" and list(ys) == [0.01] for kind, _x, ys, _kw in ax.items)
+    # The bar's ends on the page: the log scale's pixel positions (x0 + w * log(t / lo) / log(hi / lo)).
+    expected = [x0 + width * math.log(t / ax.x.lo) / math.log(ax.x.hi / ax.x.lo) for t in (5.4, 6.6)]
+    assert [float(v) for v in ax.px(np.array([5.4, 6.6]))] == pytest.approx(expected, abs=1e-9)
+    assert f"M{expected[0]:.2f}".rstrip("0").rstrip(".") in svg

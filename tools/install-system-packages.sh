@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Debian packages aobench needs: a libLLVM >= 16 for drjit's llvm backend (drjit aborts with
-# bookworm's LLVM 15), and Mesa's EGL + llvmpipe for headless OpenGL. Idempotent: when all
+# bookworm's LLVM 15), Mesa's EGL + llvmpipe for headless OpenGL, and cairo with the DejaVu fonts
+# for the report's PNG and PDF copies of its SVG figures (CairoSVG). Idempotent: when all
 # are present this is one dpkg query and no network.
 set -euo pipefail
-packages=(libllvm19 libegl1 libegl-mesa0 libgl1-mesa-dri)
+packages=(libllvm19 libegl1 libegl-mesa0 libgl1-mesa-dri libcairo2 fonts-dejavu-core)
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
     # not Debian: only check what drjit needs and say what to install

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -107,8 +107,21 @@ class Setting:
     time_ms: float
     time_low: float
     time_high: float
-    row: Any  # pandas Series
-    rows: Any  # pandas DataFrame: every seed's row
+    frame: Any = field(repr=False)  # the method's scored rows, grouped by setting (pandas DataFrame)
+    span: tuple[int, int] = (0, 0)  # this setting's rows in ``frame``
+    typical: int = 0  # the seed whose error lies nearest the mean, within the span
+
+    # The rows are sliced out of ``frame`` when asked for: most settings are only plotted and
+    # tabulated from the numbers above, and a slice of the wide results table costs more than they do.
+    @functools.cached_property
+    def rows(self):
+        """Every seed's row (pandas DataFrame)."""
+        return self.frame.iloc[self.span[0] : self.span[1]]
+
+    @functools.cached_property
+    def row(self):
+        """The typical seed's row (pandas Series)."""
+        return self.frame.iloc[self.span[0] + self.typical]
 
     def mean(self, column: str) -> float:
         """The mean over seeds of another stored column (a metric)."""
@@ -139,28 +152,30 @@ def settings(method_rows, metric: str) -> list[Setting]:
     order = np.array([i for positions in groups.values() for i in positions], dtype=np.int64)
     ordered = scored.iloc[order]
     ends = np.cumsum([len(p) for p in groups.values()])
+    all_errors = ordered[metric].to_numpy(float)
+    all_times = ordered[TIME_COLUMN].to_numpy(float)
+    all_low = _column(ordered, "time_ms_ci_low", all_times)
+    all_high = _column(ordered, "time_ms_ci_high", all_times)
+    methods = ordered["method"].to_numpy()
     out = []
     for key, end, positions in zip(groups, ends, groups.values(), strict=True):
-        rows = ordered.iloc[end - len(positions) : end]
-        errors = rows[metric].to_numpy(float)
-        times = rows[TIME_COLUMN].to_numpy(float)
-        low = _column(rows, "time_ms_ci_low", times)
-        high = _column(rows, "time_ms_ci_high", times)
+        start = int(end) - len(positions)
+        errors, times = all_errors[start:end], all_times[start:end]
         mean = float(errors.mean())
-        typical = int(np.argmin(np.abs(errors - mean)))
         out.append(
             Setting(
-                str(rows["method"].iloc[0]),
+                str(methods[start]),
                 key,
                 mean,
                 float(errors.min()),
                 float(errors.max()),
-                len(rows),
+                len(positions),
                 float(np.median(times)),
-                float(np.min(low)),
-                float(np.max(high)),
-                rows.iloc[typical],
-                rows,
+                float(np.min(all_low[start:end])),
+                float(np.max(all_high[start:end])),
+                ordered,
+                (start, int(end)),
+                int(np.argmin(np.abs(errors - mean))),
             )
         )
     return out

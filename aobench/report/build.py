@@ -4,7 +4,7 @@ Layout of a report written to OUT (the run folder, or ``--out``)::
 
     OUT/report.md                        Markdown; links the files below
     OUT/report.html                      self-contained: figures embedded, no network
-    OUT/report/figures/<name>.png|svg|pdf
+    OUT/report/figures/<name>.svg|png     a plot as SVG, an image grid as PNG; --formats adds png, svg, pdf
     OUT/report/figures/<name>.csv        the data behind a plot
     OUT/report/tables/<name>.csv|tex     every table: CSV (full precision) and LaTeX (booktabs)
 """
@@ -21,7 +21,7 @@ from typing import Any
 
 from aobench.fileio import atomic_write
 from aobench.report import document as doc
-from aobench.report.figures import DEFAULT_FORMATS, FORMATS, SavedFigure, save_figure, save_image
+from aobench.report.figures import DEFAULT_FORMATS, SavedFigure, figure_paths, native_format, save_figure, save_image
 from aobench.report.tables import Table
 
 
@@ -41,7 +41,7 @@ class Files:
     tables: list[Path] = field(default_factory=list)
     data: list[Path] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)  # what the reported run(s) lack (incomplete runs)
-    formats: tuple[str, ...] = DEFAULT_FORMATS  # figure formats (png always: report.html embeds it)
+    formats: tuple[str, ...] = DEFAULT_FORMATS  # copies beside each figure's own format (README "Reports")
     _jobs: list = field(default_factory=list, repr=False)  # figures queued by later()
     _pinned: list = field(default_factory=list, repr=False)  # those that must run in this process
 
@@ -63,11 +63,17 @@ class Files:
         self.figures.append(saved)
         return doc.FigureBlock(saved)
 
+    def image(self, pixels, name: str, caption: str, alt: str) -> doc.FigureBlock:
+        """A figure of pixels (an RGB array), saved now as PNG."""
+        saved = save_image(pixels, self.figures_dir, name, caption, alt, self.formats)
+        self.figures.append(saved)
+        return doc.FigureBlock(saved)
+
     def later(
         self, draw: Callable[[], Any], name: str, caption: str, alt: str, pixels: bool = False, pinned: bool = False
     ) -> doc.FigureBlock:
-        """A figure drawn and saved when the report's documents are written (``draw`` returns a
-        matplotlib figure, or with ``pixels`` an RGB array), on whichever core is free
+        """A figure drawn and saved when the report's documents are written (``draw`` returns an
+        aobench.report.chart.Figure, or with ``pixels`` an RGB array), on whichever core is free
         (aobench.report.parallel; ``pinned``: in this process, for figures that compute FLIP); its
         block, whose files are named now, goes in the document now."""
         folder, formats = self.figures_dir, self.formats
@@ -78,7 +84,7 @@ class Files:
             else:
                 save_figure(draw(), folder, name, caption, alt, formats)
 
-        saved = SavedFigure(name, {f: folder / f"{name}.{f}" for f in FORMATS if f in formats or f == "png"}, caption, alt)
+        saved = SavedFigure(name, figure_paths(folder, name, native_format(pixels), formats), caption, alt)
         (self._pinned if pinned else self._jobs).append(job)
         self.figures.append(saved)
         return doc.FigureBlock(saved)
@@ -102,7 +108,7 @@ class Files:
         return path
 
     def write_documents(self, blocks: list, title: str) -> None:
-        self.draw_figures()  # report.html embeds the PNGs
+        self.draw_figures()  # report.html embeds the figures
         self.out.mkdir(parents=True, exist_ok=True)
         self.markdown = self.out / "report.md"
         self.html = self.out / "report.html"

@@ -41,9 +41,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--formats",
-        default="png",
-        help="figure formats, comma-separated from png, svg, pdf (default png; png is always written: "
-        "report.html embeds it)",
+        default=None,
+        help="copies of every figure, comma-separated from png, svg, pdf, beside its own format (plots are SVG, "
+        "image grids PNG; report.html embeds those)",
     )
     p.add_argument(
         "--error-scale",
@@ -60,7 +60,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     # folder is still reported as such by the loader (and not created here)
     from aobench.report.figures import parse_formats
 
-    formats = parse_formats(args.formats)
+    formats = parse_formats(args.formats) if args.formats is not None else ()
     if args.out is not None or args.run_dir.is_dir():
         check_output_dir(args.out if args.out is not None else args.run_dir, "--out" if args.out else "run folder")
     if args.run_dir_b is None:
@@ -82,9 +82,9 @@ def cmd_report(args: argparse.Namespace) -> int:
             + (f" (and {len(files.missing) - 1} more, listed in the report)" if len(files.missing) > 1 else ""),
             file=sys.stderr,
         )
+    kinds = sorted({p.suffix[1:].upper() for f in files.figures for p in f.paths.values()})
     print(
-        f"wrote {files.markdown} and {files.html.name} ({len(files.figures)} figures as "
-        f"{', '.join(f.upper() for f in formats)}; "
+        f"wrote {files.markdown} and {files.html.name} ({len(files.figures)} figures as {', '.join(kinds) or 'none'}; "
         f"{len(files.tables) // 2} tables as CSV and LaTeX) under {files.out}"
     )
     return 0

@@ -6,7 +6,7 @@ against the G-buffer's depth, so a row's ``rmse_hf`` (the method against it) is 
 error, and the view's ``repr_rmse`` (the height-field reference against the path-traced one) its
 representation error; ``rmse`` is the total against the path-traced reference. Per method the
 setting with the least mean ``rmse`` over seeds stands for it. One table, and one figure for the
-whole report (cheap: a PNG of two rows of small panels): per view the |HF - mesh| image (where the
+whole report (an SVG of two rows of small panels): per view the |HF - mesh| image (where the
 depth buffer misses the scene) over paired columns of total and estimator RMSE per method, with the
 view's representation RMSE as a line (the part no method working from this depth buffer can remove).
 """
@@ -20,7 +20,6 @@ import numpy as np
 
 from aobench.report import document as doc
 from aobench.report.build import Files
-from aobench.report.figures import MIN_FONT_PT, margins, new_figure, styled
 from aobench.report.images import load_reference
 from aobench.report.load import RunFolder, View
 from aobench.report.tables import Column, Table, format_value
@@ -125,39 +124,54 @@ def decomposition_blocks(run: RunFolder, files: Files) -> list:
 
 
 def decomposition_figure(titles: list[str], picks: list[list[dict]], images: list[np.ndarray | None]):
-    n = len(titles)
-    panel = 2.3
-    fig = new_figure(panel * n + 1.2, 2 * panel + 1.1, layout=None)
-    margins(fig, 0.6, 0.6, 1.05, 0.35, wspace=0.4, panels=n)
-    grid = fig.add_gridspec(2, n, hspace=0.3)
+    """Per view a column: the |HF - mesh| image (one colour scale for all, its bar at the right) over
+    paired bars of total and estimator RMSE per method, the representation RMSE as a dashed line."""
+    from aobench.report.chart import FONT_PX, LINE_PX, Figure, LegendEntry, colour_bar_width, legend_size, text_width
+    from aobench.report.raster import colour_mapped, lut
+
+    n, panel, gap, left = len(titles), 300, 52, 78
     finite = [np.nanmax(a) for a in images if a is not None and np.isfinite(a).any()]
     top = max(max(finite, default=0.0), 1e-3)
-    shown = None
-    with styled():
-        for k, (title, p, image) in enumerate(zip(titles, picks, images, strict=True)):
-            ax = fig.add_subplot(grid[0, k])
-            ax.set_xticks([])
-            ax.set_yticks([])
-            ax.set_title(title, fontsize=MIN_FONT_PT, wrap=True)
-            if image is None:
-                ax.text(0.5, 0.5, "no height-field\nreference", ha="center", va="center", fontsize=MIN_FONT_PT)
-            else:
-                shown = ax.imshow(image, cmap="magma", vmin=0.0, vmax=top, interpolation="nearest")
-            ax = fig.add_subplot(grid[1, k])
-            x = np.arange(len(p))
-            ax.bar(x - 0.2, [q["rmse"] for q in p], 0.4, label="total (vs mesh)", color="#4c72b0")
-            ax.bar(x + 0.2, [q["rmse_hf"] for q in p], 0.4, label="estimator (vs HF)", color="#dd8452")
-            representation = p[0]["repr_rmse"]
-            if math.isfinite(representation):
-                ax.axhline(representation, color="k", linestyle="--", linewidth=1, label="representation (HF vs mesh)")
-            ax.set_xticks(x, [q["method"] for q in p], rotation=45, ha="right", fontsize=MIN_FONT_PT)
-            ax.tick_params(axis="y", labelsize=MIN_FONT_PT)
-            if k == 0:
-                ax.set_ylabel("RMSE", fontsize=MIN_FONT_PT)
-                handles, labels = ax.get_legend_handles_labels()
-                fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=MIN_FONT_PT, frameon=False)
-        if shown is not None:
-            bar = fig.colorbar(shown, ax=fig.axes[0::2], fraction=0.02, pad=0.01)
-            bar.ax.tick_params(labelsize=MIN_FONT_PT)
-            bar.set_label("|HF - mesh|", fontsize=MIN_FONT_PT)
+    bar_w = colour_bar_width(0.0, top, "|HF - mesh|") + 12
+    methods = [q["method"] for p in picks for q in p]
+    tick_drop = 16 + max((text_width(m) for m in methods), default=0) * 0.7071 + FONT_PX
+    title_h = 8 + LINE_PX * max(len(_wrapped(t)) for t in titles)
+    entries = [
+        LegendEntry("total (vs mesh)", "#0072B2", patch=True),
+        LegendEntry("estimator (vs HF)", "#E69F00", patch=True),
+        LegendEntry("representation (HF vs mesh)", "#000000", dash="5 3"),
+    ]
+    legend_w, legend_h = legend_size(entries)
+    width = left + n * panel + (n - 1) * gap + bar_w
+    image_h = max((panel * min(1.0, a.shape[0] / a.shape[1]) for a in images if a is not None), default=panel / 2)
+    bars_top = title_h + image_h + 24
+    fig = Figure(max(width, legend_w + 20), bars_top + 0.55 * panel + tick_drop + legend_h + 10)
+    for k, (title, p, image) in enumerate(zip(titles, picks, images, strict=True)):
+        x = left + k * (panel + gap)
+        fig.text_lines(x + panel / 2, 0, _wrapped(title))
+        h, w = (image.shape if image is not None else (3, 4))
+        iw, ih = (panel, panel * h / w) if w >= h else (panel * w / h, panel)
+        if image is None:
+            fig.text_lines(x + panel / 2, title_h + image_h / 2 - LINE_PX, ["no height-field", "reference"])
+        else:
+            fig.image(colour_mapped(image, "magma", 0.0, top, "#ffffff"), x + (panel - iw) / 2, title_h, iw, ih)
+        ax = fig.add_axes(x, bars_top, panel, 0.55 * panel)
+        ax.categories([q["method"] for q in p])
+        ax.rotate_xticks = True
+        at = np.arange(len(p))
+        ax.bars(at - 0.2, [q["rmse"] for q in p], 0.4, entries[0].colour)
+        ax.bars(at + 0.2, [q["rmse_hf"] for q in p], 0.4, entries[1].colour)
+        representation = p[0]["repr_rmse"]
+        if math.isfinite(representation):
+            ax.hline(representation, "#000000", dash="5 3")
+        ax.ylabel = "RMSE" if k == 0 else ""
+    if finite:
+        fig.colour_bar(left + n * panel + (n - 1) * gap + 12, title_h, image_h, lut("magma"), 0.0, top, "|HF - mesh|")
+    fig.legend((fig.width - legend_w) / 2, fig.height - legend_h - 6, entries)
     return fig
+
+
+def _wrapped(title: str) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(title, 38) or [""]

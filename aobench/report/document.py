@@ -89,8 +89,8 @@ def to_markdown(blocks: list[Block], base: Path) -> str:
             out.append("\n".join(parts))
         elif isinstance(b, FigureBlock):
             f = b.figure
-            links = ", ".join(f"[{fmt.upper()}]({_rel(p, base)})" for fmt, p in f.paths.items() if fmt != "png")
-            out.append(f"![{f.alt}]({_rel(f.png, base)})\n\n*{f.caption}* ({links})")
+            links = ", ".join(f"[{fmt.upper()}]({_rel(p, base)})" for fmt, p in f.paths.items() if p != f.shown)
+            out.append(f"![{f.alt}]({_rel(f.shown, base)})\n\n*{f.caption}*" + (f" ({links})" if links else ""))
     return "\n\n".join(out) + "\n"
 
 
@@ -98,6 +98,9 @@ def _md_item(text: str) -> str:
     # An error text can hold newlines and backticks: keep each item one line.
     return " ".join(str(text).split())
 
+
+# What report.html embeds: plots as SVG, image grids as PNG, animations as GIF (aobench/report/temporal.py).
+MIME = {".svg": "image/svg+xml", ".png": "image/png", ".gif": "image/gif"}
 
 CSS = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; max-width: 1200px; margin: 2em auto;
@@ -149,8 +152,8 @@ def to_html(blocks: list[Block], title: str, base: Path) -> str:
             out.append(f'<p class="caption">{e(t.caption)} (files: {_links(b.files, base)})</p>')
         elif isinstance(b, FigureBlock):
             f = b.figure
-            data = base64.b64encode(f.png.read_bytes()).decode("ascii")
-            mime = "image/gif" if f.png.suffix == ".gif" else "image/png"  # an animation (aobench/report/temporal.py)
+            data = base64.b64encode(f.shown.read_bytes()).decode("ascii")
+            mime = MIME[f.shown.suffix]
             out.append(
                 f'<figure><div class="scroll"><img alt="{e(f.alt)}" src="data:{mime};base64,{data}"></div>'
                 f"<figcaption>{e(f.caption)} (files: {_links(f.paths, base)})</figcaption></figure>"

@@ -1,8 +1,11 @@
-"""Saving matplotlib figures for a report and for papers: PNG (embedded in report.html) by default,
-SVG and PDF on request (``aobench report --formats png,svg,pdf``).
+"""Saving a report's figures: each in its own format, others on request
+(``aobench report --formats png,svg,pdf``).
 
-Figures are made as ``matplotlib.figure.Figure`` on an Agg canvas, never through pyplot, so the
-report changes no global backend state of the process that calls it (the runner, a notebook).
+A plot (aobench.report.chart) is SVG: vector, its text searchable, embedded in report.html as it is.
+A figure of pixels (the image grids) is PNG. ``--formats`` adds copies: a plot's PNG and PDF are
+converted from its SVG by CairoSVG, an image's SVG wraps its PNG (and its PDF is converted from
+that). The tuning and temporal reports still draw with matplotlib (``matplotlib.figure.Figure`` on
+an Agg canvas, never pyplot, so no global backend state changes): PNG, with SVG and PDF on request.
 """
 
 from __future__ import annotations
@@ -13,9 +16,9 @@ from pathlib import Path
 from aobench.fileio import atomic_write
 
 FORMATS = ("png", "svg", "pdf")
-# PNG alone by default: report.html embeds it, and the vector formats cost most of a report's time
-# (PDF's TrueType subsetting alone took 5.7 s of a default run's 16 s of figures).
-DEFAULT_FORMATS = ("png",)
+# Each figure in its own format alone by default: the copies cost most of a report's time when
+# matplotlib made them (PDF's TrueType subsetting alone took 5.7 s of a default run's 16 s).
+DEFAULT_FORMATS: tuple[str, ...] = ()
 PNG_DPI = 130
 
 # Reproducible files: no dates in the PDF and SVG, fixed SVG ids, fonts embedded as TrueType (Type 42)
@@ -50,9 +53,10 @@ class SavedFigure:
     alt: str
 
     @property
-    def png(self) -> Path:
-        """The file the documents show: the PNG, or the one file of an animation (a GIF)."""
-        return self.paths.get("png") or next(iter(self.paths.values()))
+    def shown(self) -> Path:
+        """The file the documents show: the figure's own format (SVG for a plot, PNG for an image,
+        GIF for an animation), the first of its paths."""
+        return next(iter(self.paths.values()))
 
 
 def new_figure(width_in: float, height_in: float, layout: str | None = "constrained"):
@@ -83,24 +87,38 @@ def text_width_in(text: str, size_pt: float = MIN_FONT_PT) -> float:
 
 
 def parse_formats(text: str) -> tuple[str, ...]:
-    """'png,svg,pdf' as a tuple of formats; png is always written (report.html embeds it)."""
+    """'png,svg,pdf' as a tuple of formats, written beside each figure's own."""
     from aobench.errors import UserError
 
     asked = [f.strip().lower() for f in str(text).split(",") if f.strip()]
     unknown = [f for f in asked if f not in FORMATS]
     if unknown or not asked:
         raise UserError(f"--formats: {text!r}: expected a comma-separated list of {', '.join(FORMATS)}")
-    return tuple(f for f in FORMATS if f in asked or f == "png")
+    return tuple(f for f in FORMATS if f in asked)
+
+
+def native_format(pixels: bool) -> str:
+    return "png" if pixels else "svg"
+
+
+def figure_paths(folder: Path, name: str, native: str, formats: tuple[str, ...]) -> dict[str, Path]:
+    """Where a figure's files go: its own format first (the one the documents show), then the others asked."""
+    return {f: folder / f"{name}.{f}" for f in (native, *(f for f in FORMATS if f in formats and f != native))}
 
 
 def save_figure(
     fig, folder: Path, name: str, caption: str, alt: str, formats: tuple[str, ...] = DEFAULT_FORMATS
 ) -> SavedFigure:
+    """A plot (aobench.report.chart.Figure) or a matplotlib figure, saved in its own format and ``formats``."""
+    from aobench.report.chart import Figure as Chart
+
+    if isinstance(fig, Chart):
+        return save_chart(fig, folder, name, caption, alt, formats)
     import matplotlib
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = {}
-    formats = tuple(f for f in FORMATS if f in formats or f == "png")
+    formats = tuple(figure_paths(folder, name, "png", formats))
     with matplotlib.rc_context(RC):
         if len(formats) > 1:
             # Lay the figure out once, then freeze it: the constrained layout would otherwise be solved
@@ -114,34 +132,54 @@ def save_figure(
     return SavedFigure(name, paths, caption, alt)
 
 
+def save_chart(
+    fig, folder: Path, name: str, caption: str, alt: str, formats: tuple[str, ...] = DEFAULT_FORMATS
+) -> SavedFigure:
+    """A plot as SVG, with PNG (1:1 in pixels) and PDF (at PNG_DPI, so 14-px text is 8 pt) converted from it on request."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = figure_paths(folder, name, "svg", formats)
+    svg = fig.svg().encode()
+    for fmt, path in paths.items():
+        atomic_write(path, lambda fh, fmt=fmt: fh.write(svg if fmt == "svg" else _converted(svg, fmt)))
+    return SavedFigure(name, paths, caption, alt)
+
+
 def save_image(
     pixels, folder: Path, name: str, caption: str, alt: str, formats: tuple[str, ...] = DEFAULT_FORMATS
 ) -> SavedFigure:
-    """A figure drawn as pixels (aobench.report.raster): PNG written by Pillow; SVG and PDF on request,
-    the same pixels placed 1:1 in a matplotlib figure of their size (a raster figure either way)."""
+    """A figure drawn as pixels (aobench.report.raster): PNG written by Pillow; on request an SVG
+    holding that PNG 1:1, and a PDF converted from it (a raster figure either way)."""
     import numpy as np
     from PIL import Image
 
     folder.mkdir(parents=True, exist_ok=True)
     pixels = np.ascontiguousarray(pixels, dtype=np.uint8)
-    png = folder / f"{name}.png"
-    atomic_write(png, lambda fh: Image.fromarray(pixels).save(fh, format="PNG", **PIL_KWARGS["png"]))
-    paths = {"png": png}
-    vector = tuple(f for f in FORMATS if f in formats and f != "png")
-    if vector:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    paths = figure_paths(folder, name, "png", formats)
+    atomic_write(paths["png"], lambda fh: Image.fromarray(pixels).save(fh, format="PNG", **PIL_KWARGS["png"]))
+    if len(paths) > 1:
+        from aobench.report.chart import Figure as Chart
 
         h, w = pixels.shape[:2]
-        fig = Figure(figsize=(w / PNG_DPI, h / PNG_DPI), dpi=PNG_DPI)
-        FigureCanvasAgg(fig)
-        fig.figimage(pixels, 0, 0, origin="upper")
-        with matplotlib_rc():
-            for fmt in vector:
-                path = folder / f"{name}.{fmt}"
-                atomic_write(path, lambda fh, fmt=fmt: fig.savefig(fh, format=fmt, dpi=PNG_DPI, metadata=METADATA[fmt]))
-                paths[fmt] = path
+        wrapper = Chart(w, h)
+        wrapper.image(pixels, 0, 0, w, h)
+        svg = wrapper.svg().encode()
+        for fmt in ("svg", "pdf"):
+            if fmt in paths:
+                atomic_write(paths[fmt], lambda fh, fmt=fmt: fh.write(svg if fmt == "svg" else _converted(svg, fmt)))
     return SavedFigure(name, paths, caption, alt)
+
+
+def _converted(svg: bytes, fmt: str) -> bytes:
+    """An SVG as PNG or PDF through CairoSVG (which needs the cairo library: Debian's libcairo2)."""
+    from aobench.errors import UserError
+
+    try:
+        import cairosvg
+    except (ImportError, OSError) as exc:
+        raise UserError(f"--formats {fmt}: converting the SVG plots needs CairoSVG and the cairo library ({exc})") from exc
+    if fmt == "png":
+        return cairosvg.svg2png(bytestring=svg)
+    return cairosvg.svg2pdf(bytestring=svg, dpi=PNG_DPI)
 
 
 def matplotlib_rc():

@@ -93,10 +93,14 @@ def composite_srgb(accessibility: np.ndarray, albedo_srgb=ALBEDO_SRGB) -> np.nda
 
     The albedo is decoded to linear light, scaled by the accessibility (clipped to [0, 1], as a
     display would show it) and encoded back: shading multiplies light, not sRGB code values."""
-    linear = srgb_decode(albedo_srgb) * np.clip(accessibility, 0.0, 1.0)[..., None]
-    out = srgb_encode(linear)
+    out = srgb_encode(composite_linear(accessibility, albedo_srgb))
     out[~np.isfinite(accessibility)] = np.nan
     return out
+
+
+def composite_linear(accessibility: np.ndarray, albedo_srgb=ALBEDO_SRGB) -> np.ndarray:
+    """albedo x accessibility in linear light (H x W x 3); NaN on background."""
+    return srgb_decode(albedo_srgb) * np.clip(accessibility, 0.0, 1.0)[..., None]
 
 
 # Linear sRGB to CIE XYZ as IEC 61966-2-1 publishes it; its rows sum to the D65 white, which is the
@@ -107,7 +111,12 @@ D65_XYZ = SRGB_TO_XYZ.sum(axis=1)
 
 def srgb_to_lab(srgb: np.ndarray) -> np.ndarray:
     """sRGB-encoded colours (... x 3) to CIELAB under D65 (CIE 15:2004: L* in [0, 100])."""
-    xyz = srgb_decode(srgb) @ SRGB_TO_XYZ.T / D65_XYZ
+    return linear_to_lab(srgb_decode(srgb))
+
+
+def linear_to_lab(linear: np.ndarray) -> np.ndarray:
+    """Linear-light sRGB colours (... x 3) to CIELAB under D65."""
+    xyz = linear @ SRGB_TO_XYZ.T / D65_XYZ
     eps = (6 / 29) ** 3
     f = np.where(xyz > eps, np.cbrt(np.maximum(xyz, eps)), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
     return np.stack([116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]), 200 * (f[..., 1] - f[..., 2])], axis=-1)
@@ -249,7 +258,9 @@ def grid_maps(reference: dict[str, np.ndarray] | None, cells: list[Cell]) -> Gri
     columns = [Cell("reference", ref_acc, "path traced"), *cells]
     shape = next((c.accessibility.shape for c in columns if c.accessibility is not None), (3, 4))
     maps = GridMaps(columns, shape, [], [None] * len(columns), [], [], [], ref_acc, ref_mask)
-    ref_composite = composite_srgb(ref_acc) if ref_acc is not None else None
+    # CIELAB straight from the linear composites, the reference's once per view: the same colours
+    # as decoding the sRGB composites (which the grid shows), without the round trip through sRGB.
+    ref_lab = linear_to_lab(np.nan_to_num(composite_linear(ref_acc))) if ref_acc is not None else None
     for i, cell in enumerate(columns):
         acc = cell.accessibility
         maps.composites.append(composite_srgb(acc) if acc is not None else None)
@@ -260,7 +271,7 @@ def grid_maps(reference: dict[str, np.ndarray] | None, cells: list[Cell]) -> Gri
             continue
         err = signed_error(acc, ref_acc, ref_mask)
         maps.errors.append(err)
-        de = delta_e_2000(maps.composites[-1], ref_composite)
+        de = delta_e_2000_lab(linear_to_lab(np.nan_to_num(composite_linear(acc))), ref_lab)
         de[~np.isfinite(err)] = np.nan
         maps.delta_es.append(de)
         maps.windows.append(zoom_window(err, zoom_size(acc.shape)))
@@ -314,16 +325,18 @@ def cell_size(shape: tuple[int, int]) -> tuple[int, int]:
     return max(1, round(h * CELL_PX / w)), CELL_PX
 
 
-def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None = None) -> tuple[np.ndarray, GridStats]:
-    """The image grid as RGB pixels. Rows: accessibility (a rectangle marks each method's worst
-    region), signed error (method - reference), FLIP, the worst region at native resolution (each
-    image pixel a square block, the method beside the reference), the composite (albedo x
-    accessibility) and CIEDE2000 of the composite against the reference's. Column 0 is the reference.
-    ``scale``: the colour bars' ranges (default: this grid's own).
+def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None = None):
+    """The image grid as an SVG figure (aobench.report.chart.Figure). Rows: accessibility (a
+    rectangle marks each method's worst region), signed error (method - reference), FLIP, the worst
+    region at native resolution (each image pixel a square block, the method beside the reference),
+    the composite (albedo x accessibility) and CIEDE2000 of the composite against the reference's.
+    Column 0 is the reference. ``scale``: the colour bars' ranges (default: this grid's own).
 
-    Drawn with NumPy and Pillow (aobench.report.raster), not matplotlib: the grid is images side by
-    side, and matplotlib's axes, layout and resampling were most of a report's time."""
+    Each cell is its map at the view's own resolution, a small PNG the SVG enlarges without
+    smoothing (every image pixel a square block); text, frames and colour bars are vector. Drawn
+    upscaled into one large PNG instead, a grid cost its enlarged pixels to map, paste and encode."""
     from aobench.report import raster
+    from aobench.report.chart import FONT_PX, LINE_PX, Figure, colour_bar_width, text_width
 
     scale = scale or grid_scale([maps], shared=False)
     error_range, de_range = scale.error_range, scale.delta_e_range
@@ -338,9 +351,10 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
     sy, sx = ch / h, cw / w
 
     def mapped(values, cmap_name: str, vmin: float, vmax: float) -> np.ndarray:
-        return raster.resized(raster.colour_mapped(values, cmap_name, vmin, vmax, BACKGROUND), ch, cw)
+        return raster.colour_mapped(values, cmap_name, vmin, vmax, BACKGROUND)
 
-    cells: list[list[np.ndarray | None]] = [[None] * n for _ in range(rows)]
+    # cells[r][j]: (pixels, x offset, y offset, width, height) within the cell's ch x cw box
+    cells: list[list[tuple | None]] = [[None] * n for _ in range(rows)]
     texts: dict[tuple[int, int], str] = {}
     notes: dict[tuple[int, int], str] = {}
     for j, cell in enumerate(columns):
@@ -349,18 +363,18 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
             for r in range(rows):
                 texts[(r, j)] = "image missing"
             continue
-        cells[0][j] = mapped(acc, "gray", 0.0, 1.0)
+        cells[0][j] = (mapped(acc, "gray", 0.0, 1.0), 0, 0, cw, ch)
         comp = maps.composites[j]
         srgb = np.round(np.clip(np.nan_to_num(comp), 0.0, 1.0) * 255).astype(np.uint8)
         srgb[~np.isfinite(comp).all(axis=-1)] = background
-        cells[4][j] = raster.resized(srgb, ch, cw)
+        cells[4][j] = (srgb, 0, 0, cw, ch)
         if maps.errors[j] is None:
             for r in (1, 2, 3, 5):
                 texts[(r, j)] = "the reference" if j == 0 else "no reference"
             continue
-        cells[1][j] = mapped(maps.errors[j], ERROR_CMAP, -error_range, error_range)
+        cells[1][j] = (mapped(maps.errors[j], ERROR_CMAP, -error_range, error_range), 0, 0, cw, ch)
         if maps.flips[j] is not None:
-            cells[2][j] = mapped(maps.flips[j], FLIP_CMAP, 0.0, 1.0)
+            cells[2][j] = (mapped(maps.flips[j], FLIP_CMAP, 0.0, 1.0), 0, 0, cw, ch)
             notes[(2, j)] = f"mean {mean_flip[j - 1]:.3g}"
         else:
             texts[(2, j)] = "no flip-evaluator"
@@ -370,15 +384,10 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
             axis=1,
         )
         k = max(1, min(ch // crop.shape[0], cw // crop.shape[1]))  # whole blocks: every pixel stays square
-        zoom = np.empty((ch, cw, 3), dtype=np.uint8)
-        zoom[:] = background
-        big = raster.colour_mapped(np.kron(crop, np.ones((k, k))), "gray", 0.0, 1.0, BACKGROUND)
-        big = big[:ch, :cw]
-        top, left = (ch - big.shape[0]) // 2, (cw - big.shape[1]) // 2
-        zoom[top : top + big.shape[0], left : left + big.shape[1]] = big
-        cells[3][j] = zoom
+        zh, zw = crop.shape[0] * k, crop.shape[1] * k
+        cells[3][j] = (mapped(crop, "gray", 0.0, 1.0), (cw - zw) // 2, (ch - zh) // 2, zw, zh)
         notes[(3, j)] = f"{size} px at ({col}, {row}), x{k}"
-        cells[5][j] = mapped(maps.delta_es[j], DELTA_E_CMAP, 0.0, de_range)
+        cells[5][j] = (mapped(maps.delta_es[j], DELTA_E_CMAP, 0.0, de_range), 0, 0, cw, ch)
         notes[(5, j)] = f"mean {mean_de[j - 1]:.3g}"
 
     which = "shared by every view" if scale.shared else "this view's own"
@@ -390,43 +399,45 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
     }
     bars = {r: b for r, b in bars.items() if any(c is not None for c in cells[r][1 if r else 0 :])}
 
-    pad, line = 8, raster.LINE_PX
-    labels = [cell.label + (f"\n{cell.note}" if cell.note else "") for cell in columns]
-    left = max(raster.text_size(name)[0] for name in ROW_NAMES) + 2 * pad
-    bar_w = max((raster.colour_bar_width(b[1], b[2], b[3]) for b in bars.values()), default=0)
+    pad, line = 8, LINE_PX
+    labels = [(cell.label + (f"\n{cell.note}" if cell.note else "")).split("\n") for cell in columns]
+    left = max(text_width(part) for name in ROW_NAMES for part in name.split("\n")) + 2 * pad
+    bar_w = max((colour_bar_width(b[1], b[2], b[3]) for b in bars.values()), default=0)
     grid_w = n * cw + (n - 1) * CELL_GAP_PX
     width = left + grid_w + (bar_w + 3 * pad if bars else pad)
-    title_h = raster.text_size(title)[1]
-    label_h = max(raster.text_size(t)[1] for t in labels)
+    title_lines, footer_lines = title.split("\n"), footer.split("\n") if footer else []
+    label_h = max(len(t) for t in labels) * line
     row_h = ch + line + pad  # the cells, a line of notes under them
-    footer_h = raster.text_size(footer)[1] if footer else 0
-    height = pad + title_h + pad + label_h + rows * row_h + footer_h + pad
-    canvas = raster.Canvas(width, height)
-    canvas.text(width / 2, pad, title, anchor="ma", align="center")
-    y0 = pad + title_h + pad + label_h
+    height = pad + len(title_lines) * line + pad + label_h + rows * row_h + len(footer_lines) * line + pad
+    fig = Figure(width, height)
+    fig.text_lines(width / 2, pad, title_lines)
+    y0 = pad + len(title_lines) * line + pad + label_h
     for j, label in enumerate(labels):
-        canvas.text(left + j * (cw + CELL_GAP_PX) + cw / 2, y0 - 2, label, anchor="md", align="center")
+        fig.text_lines(left + j * (cw + CELL_GAP_PX) + cw / 2, y0 - 4 - len(label) * line, label)
     for r in range(rows):
         y = y0 + r * row_h
-        canvas.text(pad, y + ch / 2, ROW_NAMES[r], anchor="lm")
+        name = ROW_NAMES[r].split("\n")
+        fig.text_lines(pad, y + ch / 2 - len(name) * line / 2, name, "start")
         for j in range(n):
             x = left + j * (cw + CELL_GAP_PX)
+            fig.box(x, y, cw, ch, BACKGROUND)
             if cells[r][j] is not None:
-                canvas.paste(cells[r][j], x, y)
-            else:
-                canvas.paste(np.broadcast_to(background, (ch, cw, 3)), x, y)
+                pixels, dx, dy, iw, ih = cells[r][j]
+                fig.image(pixels, x + dx, y + dy, iw, ih)
             if (r, j) in texts:
-                canvas.text(x + cw / 2, y + ch / 2, texts[(r, j)], anchor="mm", align="center")
+                parts = texts[(r, j)].split("\n")
+                fig.text_lines(x + cw / 2, y + ch / 2 - len(parts) * line / 2, parts)
             if (r, j) in notes:
-                canvas.text(x + cw / 2, y + ch + 1, notes[(r, j)], anchor="ma")
+                fig.text(x + cw / 2, y + ch + FONT_PX, notes[(r, j)], "middle")
             if r == 0 and maps.windows[j] is not None:
                 wr, wc, size = maps.windows[j]
-                canvas.rectangle(x + wc * sx, y + wr * sy, x + (wc + size) * sx - 1, y + (wr + size) * sy - 1, ZOOM_COLOUR)
+                fig.rectangle(x + wc * sx + 1, y + wr * sy + 1, size * sx - 2, size * sy - 2, ZOOM_COLOUR)
         if r in bars:
-            canvas.colour_bar(left + grid_w + 2 * pad, y, ch, *bars[r])
-    if footer:
-        canvas.text(pad, y0 + rows * row_h, footer)
-    return canvas.pixels(), GridStats(mean_de, error_range, de_range, mean_flip)
+            cmap_name, vmin, vmax, label, extend = bars[r]
+            fig.colour_bar(left + grid_w + 2 * pad, y, ch, raster.lut(cmap_name), vmin, vmax, label, extend)
+    if footer_lines:
+        fig.text_lines(pad, y0 + rows * row_h, footer_lines, "start")
+    return fig, GridStats(mean_de, error_range, de_range, mean_flip)
 
 
 def _mean(values: np.ndarray | None) -> float:

@@ -104,6 +104,7 @@ class ViewAnalysis:
         floors = self.rows["noise_floor"].dropna() if "noise_floor" in self.rows else []
         self.noise_floor = float(np.median(floors)) if len(floors) else None
         self.by_method: dict[str, list[an.Setting]] = {}
+        self.swept: dict[str, list[str]] = {}  # per method: its swept parameters on this view
         self.curve = None
         self.maps: GridMaps | None = None
         self.tables: tuple = (None, None, {})  # summary, regions, picks (summary_tables)
@@ -111,6 +112,7 @@ class ViewAnalysis:
         if metric is None:
             return
         for method, m_rows in self.rows.groupby("method", sort=False):
+            self.swept[method] = an.swept_params(m_rows)
             found = an.settings(m_rows, metric)
             if found:
                 self.by_method[method] = found
@@ -476,9 +478,12 @@ def _time_error_rows(a: ViewAnalysis, machine: str) -> list[list]:
     names = ("method", "params", "time_ms_median", "time_ms_ci_low", "time_ms_ci_high", a.metric, "renderer", "clock")
     for settings in a.by_method.values():
         front = {s.key for s in an.settings_front(settings)}
+        frames: dict[int, list] = {}  # a method's settings share one frame (analysis.settings)
         for s in settings:
             # Column by column: iterrows builds a Series of every column (a hundred) per row.
-            columns = [s.rows[n].tolist() if n in s.rows else [None] * len(s.rows) for n in names]
+            if id(s.frame) not in frames:
+                frames[id(s.frame)] = [s.frame[n].tolist() if n in s.frame else [None] * len(s.frame) for n in names]
+            columns = [c[s.span[0] : s.span[1]] for c in frames[id(s.frame)]]
             for method, params, median, low, high, error, renderer, clock in zip(*columns, strict=True):
                 out.append(
                     [
@@ -657,7 +662,7 @@ def pareto_table(a: ViewAnalysis, machine: str) -> Table:
     for method, settings in a.by_method.items():
         if method == an.PATH_TRACER:
             continue
-        swept = an.swept_params(a.rows[a.rows["method"] == method])
+        swept = a.swept[method]
         for s in an.settings_front(settings):
             speed = an.speedup_at_equal_error(s.time_ms, s.error, a.curve, s.time_low, s.time_high)
             t.add(
@@ -701,7 +706,7 @@ def equal_time_table(run: RunFolder, a: ViewAnalysis) -> Table:
     )
     t.hidden = {f"setting_{b:g}ms" for b in budgets}
     for method, settings in a.by_method.items():
-        swept = an.swept_params(a.rows[a.rows["method"] == method])
+        swept = a.swept[method]
         raw: dict = {"method": method, "hypervolume": bu.settings_hypervolume(settings, ref) if ref else math.nan}
         for b in budgets:
             best = bu.best_within(settings, b)
@@ -731,7 +736,7 @@ def equal_error_table(run: RunFolder, a: ViewAnalysis) -> Table | None:
     )
     t.hidden = {f"setting_{i}" for i in range(len(targets))}
     for method, settings in a.by_method.items():
-        swept = an.swept_params(a.rows[a.rows["method"] == method])
+        swept = a.swept[method]
         raw: dict = {"method": method}
         for i, (e, _source) in enumerate(targets):
             fastest = bu.fastest_to(settings, e)
@@ -811,7 +816,7 @@ def image_blocks(run: RunFolder, files: Files, a: ViewAnalysis, picks: dict, sca
     )
     if a.maps.reference is None:
         caption += " The reference image is missing from the run folder: no error maps."
-    return [doc.Heading(3, "Images"), files.later(draw_grid, f"grid__{name}", caption, f"image grid, {scene}/{camera}", pixels=True, pinned=True)]
+    return [doc.Heading(3, "Images"), files.later(draw_grid, f"grid__{name}", caption, f"image grid, {scene}/{camera}", pinned=True)]
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -107,8 +107,8 @@ def temporal_blocks(run: RunFolder, files: Files) -> list:
         frames = _frames(run, pick)
         if frames:
             blocks.append(
-                files.figure(
-                    pixel_figure(strip_pixels(frames)),
+                files.image(
+                    strip_pixels(frames),
                     f"temporal_strip__{name}",
                     f"{scene}/{path}, {_label(pick)}: frames {', '.join(str(f) for f, *_ in _spaced(frames))} left to "
                     "right; rows: the reference, the method, the signed error method - reference (red: darker "
@@ -374,20 +374,6 @@ def strip_pixels(frames: list) -> np.ndarray:
             y = i * (tiles_h + gap)
             out[y : y + tiles_h, x : x + tiles_w] = tile
     return out
-
-
-def pixel_figure(pixels: np.ndarray):
-    """A figure holding an RGB image at one image pixel per figure pixel (at aobench.report.figures.PNG_DPI)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from aobench.report.figures import PNG_DPI
-
-    h, w = pixels.shape[:2]
-    fig = Figure(figsize=(w / PNG_DPI, h / PNG_DPI), dpi=PNG_DPI)
-    FigureCanvasAgg(fig)
-    fig.figimage(pixels, 0, 0, origin="upper")
-    return fig
 
 
 def animation_block(files: Files, frames: list, name: str, title: str) -> doc.FigureBlock:
