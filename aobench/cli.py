@@ -468,7 +468,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from aobench.experiment.runner import EXIT_FAILED_ROWS
 
         where = "the status and error columns of results.parquet" if args.quiet else "above"
-        print(f"aobench: {result.failures} of {len(result.table)} rows failed (see {where})", file=sys.stderr)
+        print(f"aobench: {result.failures} of {result.rows} rows failed (see {where})", file=sys.stderr)
         return EXIT_FAILED_ROWS
     return 0
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import os
+import secrets
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -38,33 +39,38 @@ def write_error(exc: BaseException, path: str | Path | None = None) -> WriteErro
     return None
 
 
-def _umask() -> int:
-    """The process's umask, read without changing it where Linux shows it (os.umask can only read it by
-    setting it, which races with threads creating files)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+# A new file only (O_EXCL), never through a link, not inherited by child processes
+_CREATE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+
+
+def _temporary(path: Path) -> tuple[int, Path]:
+    """A new, empty file beside ``path`` (``.<name>.<random>.tmp``) and its descriptor. Created with mode
+    0666, which the kernel reduces by the process's umask: the mode open() gives (mkstemp's is 0600),
+    without reading the umask (os.umask can only read it by setting it, which races with threads)."""
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            return os.open(tmp, _CREATE, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no unused temporary name", str(path))
 
 
 def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
     """Call ``write(fh)`` on a temporary file and rename it to ``path``: a reader (or a process killed
     mid-write) never sees a half-written file; a failed write leaves nothing behind. The file gets the
-    mode ``open()`` would give it (0666 less the umask: 0644 under umask 022), not mkstemp's 0600. A full
-    disk or a folder that cannot be written is a WriteError naming ``path``."""
+    mode ``open()`` would give it (0666 less the umask: 0644 under umask 022). A full disk or a folder
+    that cannot be written is a WriteError naming ``path``."""
     path = Path(path)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            fd, tmp = _temporary(path)
+        except FileNotFoundError:  # the folder is made only when it is missing (a run folder copies hundreds of files)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = _temporary(path)
     except OSError as exc:
         raise (write_error(exc, path) or exc) from None
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             write(fh)
         os.replace(tmp, path)

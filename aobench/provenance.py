@@ -15,12 +15,29 @@ def versions() -> dict[str, str]:
     from importlib import metadata
 
     out = {}
-    for dist in ("aobench", "numpy", "moderngl", "mitsuba", "drjit", "trimesh", "scikit-image", "pandas"):
+    for dist in VERSIONED:
         try:
-            out[dist] = metadata.version(dist)
+            out[dist] = _version(metadata.distribution(dist))
         except metadata.PackageNotFoundError:
             out[dist] = "absent"
     return out
+
+
+VERSIONED = ("aobench", "numpy", "moderngl", "mitsuba", "drjit", "trimesh", "scikit-image", "pandas")
+
+
+def _version(dist) -> str:
+    """The ``Version`` field of an installed distribution, read from its metadata's header alone (the
+    core metadata specification: header fields, then a blank line, then the description).
+    importlib.metadata.version parses the whole file with the e-mail parser, long description included:
+    40 ms for these eight packages, in every planned run."""
+    text = dist.read_text("METADATA") or dist.read_text("PKG-INFO") or ""
+    for line in text.splitlines():
+        if not line.strip():
+            break
+        if line.startswith("Version:"):
+            return line[len("Version:") :].strip()
+    return dist.version  # no Version in the header: the standard parser's answer
 
 
 def machine() -> dict[str, Any]:

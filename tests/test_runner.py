@@ -208,6 +208,73 @@ def test_results_table_and_manifest(first_run):
     assert len((run_dir / "rows.jsonl").read_text().splitlines()) == 16
 
 
+def test_results_parquet_is_the_file_pandas_wrote(first_run, tmp_path):
+    """results.parquet and paths.parquet are written from Arrow arrays without pandas (README, "Experiment
+    files": importing pandas was a sixth of a cached rerun). The reference is the writer before it, the
+    contract's pandas table through DataFrame.to_parquet(index=False): both files must hold the same schema,
+    the pandas metadata included, and the same values, and pandas must read them back alike. Cases: the
+    rows of a real run (its rows.jsonl), those with a row of missing values added (None and NaN in typed
+    columns, an empty list, new boolean, integer and all-missing parameter columns), no rows at all, and
+    per-path rows (list and text-list columns)."""
+    import pyarrow.parquet as pq
+
+    from aobench.results import contract
+    from aobench.results.folder import PATHS, RESULTS, write_paths, write_results
+
+    _tmp, _spec, (_table, run_dir) = first_run
+    metrics = tuple(json.loads((run_dir / "manifest.json").read_text())["metrics"])
+    rows = [json.loads(line) for line in (run_dir / "rows.jsonl").read_text().splitlines()]
+    missing = {
+        **rows[0],
+        "rmse": None,
+        "ssim": float("nan"),
+        "pixels": None,
+        "seed": float("nan"),
+        "times_ms": [],
+        "error": float("nan"),
+        "path": None,
+        "param_flag": True,
+        "param_count": 3,
+        "param_none": None,
+    }
+    path_row = {
+        "scene": "s",
+        "path": "orbit",
+        "width": 32,
+        "height": 24,
+        "method": "hbao",
+        "frames": 3,
+        "frames_ok": 2,
+        "views": ["s__orbit-f0__32x24", "s__orbit-f1__32x24"],
+        "static": False,
+        "rmse_frames": [0.1, float("nan"), 0.3],
+        "rmse_mean": 0.2,
+        "flicker_frames": [],
+        "temporal_std": float("nan"),
+        "param_directions": 4,
+    }
+    cases = [
+        (RESULTS, rows, write_results, lambda r: contract.tidy_table(r, metrics)),
+        (RESULTS, [*rows, missing], write_results, lambda r: contract.tidy_table(r, metrics)),
+        (RESULTS, [], write_results, lambda r: contract.tidy_table(r, metrics)),
+        (PATHS, [path_row, {**path_row, "path": "still", "static": None}], write_paths, None),
+    ]
+    for i, (name, case, write, pandas_table) in enumerate(cases):
+        folder = tmp_path / f"case{i}"
+        folder.mkdir()
+        if write is write_paths:
+            write(folder, case)
+            before = contract._typed_table(case, *contract._paths_columns(case))
+        else:
+            write(folder, case, metrics)
+            before = pandas_table(case)
+        before.to_parquet(tmp_path / f"before{i}.parquet", index=False)
+        new, old = folder / name, tmp_path / f"before{i}.parquet"
+        assert pq.read_schema(new).equals(pq.read_schema(old), check_metadata=True), i
+        assert pq.read_table(new).equals(pq.read_table(old)), i
+        pd.testing.assert_frame_equal(pd.read_parquet(new), pd.read_parquet(old))
+
+
 def test_metrics_in_the_table_are_those_of_the_stored_images(first_run):
     """Reference: aobench.metrics on the stored NPZ images, recomputed here."""
     from aobench.metrics import compute_metrics
@@ -358,3 +425,19 @@ def test_kill_9_mid_run_leaves_no_corrupt_entry_and_the_next_run_resumes(tmp_pat
     table, _ = run(spec, progress=False)
     assert (table["status"] == "ok").all() and len(table) == total
     assert table["cache_hit"].sum() >= done - 2  # what finished before the kill is reused
+
+
+def test_the_recorded_package_versions_are_those_importlib_metadata_gives():
+    """provenance.versions reads each Version field from its metadata's header (a cached rerun's time);
+    the reference is importlib.metadata.version, which parses the whole file."""
+    from importlib import metadata
+
+    from aobench.provenance import VERSIONED, versions
+
+    expected = {}
+    for dist in VERSIONED:
+        try:
+            expected[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            expected[dist] = "absent"
+    assert versions() == expected

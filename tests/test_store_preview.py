@@ -14,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 from PIL import Image
 
-from aobench.experiment.runner import _copy_entry
+from aobench.experiment.runner import _Images
 from aobench.experiment.store import ArtifactStore
 
 KEY = "ab" + "0" * 62
@@ -71,7 +71,7 @@ def test_a_run_folder_copies_the_stored_preview_bytes(tmp_path):
     store = ArtifactStore(tmp_path / "store")
     store.put("run", KEY, {"accessibility": _accessibility()}, {})
     run_dir = tmp_path / "run"
-    name = _copy_entry(SimpleNamespace(store=store), run_dir, "run", KEY, Path("images") / "v" / "m-0")
+    name = _Images(SimpleNamespace(store=store), run_dir).copy("run", KEY, Path("images") / "v" / "m-0")
     assert name == "images/v/m-0.npz"
     assert (run_dir / "images" / "v" / "m-0.png").read_bytes() == store.get("run", KEY).preview
     assert (run_dir / name).read_bytes() == store.path("run", KEY, ".npz").read_bytes()
@@ -95,7 +95,7 @@ def test_an_entry_stored_before_previews_gets_its_png_encoded(tmp_path):
     entry = store.get("run", KEY)
     assert entry is not None and entry.preview is None
     run_dir = tmp_path / "run"
-    _copy_entry(SimpleNamespace(store=store), run_dir, "run", KEY, Path("images") / "v" / "m-0")
+    _Images(SimpleNamespace(store=store), run_dir).copy("run", KEY, Path("images") / "v" / "m-0")
     np.testing.assert_array_equal(_decoded((run_dir / "images" / "v" / "m-0.png").read_bytes()), _expected_rgba(a))
 
 
@@ -112,3 +112,30 @@ def test_an_undecoded_read_still_checks_the_bytes(tmp_path, capsys):
     npz.write_bytes(bytes(data))
     assert store.get("run", KEY, decode=False) is None
     assert "arrays do not match their checksum" in capsys.readouterr().err
+
+
+def test_a_run_folder_copy_never_writes_outside_the_run_folder(tmp_path):
+    """Each folder of the run folder is checked once (aobench/experiment/runner.py, _Images): a view
+    folder that is a link to a folder outside is refused, and nothing is written there; a file that
+    is a link is replaced by the copy, not written through."""
+    import pytest
+
+    from aobench.errors import UserError
+
+    store = ArtifactStore(tmp_path / "store")
+    store.put("run", KEY, {"accessibility": _accessibility()}, {})
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    run_dir = tmp_path / "run"
+    (run_dir / "images").mkdir(parents=True)
+    (run_dir / "images" / "v").symlink_to(outside)
+    with pytest.raises(UserError, match="outside the output folder"):
+        _Images(SimpleNamespace(store=store), run_dir).copy("run", KEY, Path("images") / "v" / "m-0")
+    assert list(outside.iterdir()) == []
+    (run_dir / "images" / "w").mkdir()
+    victim = outside / "victim"
+    victim.write_bytes(b"keep")
+    (run_dir / "images" / "w" / "m-0.npz").symlink_to(victim)
+    _Images(SimpleNamespace(store=store), run_dir).copy("run", KEY, Path("images") / "w" / "m-0")
+    assert victim.read_bytes() == b"keep"
+    assert (run_dir / "images" / "w" / "m-0.npz").read_bytes() == store.path("run", KEY, ".npz").read_bytes()

@@ -148,13 +148,13 @@ def test_a_seed_without_jitter_changes_nothing_so_it_is_planned_once(tmp_path, c
 
 def test_the_manifest_summary_counts_only_fresh_tasks():
     """Cached rows were timed by an earlier run: left out. Values hand-picked: fresh 1..11 ms
-    (spread 8/6 as above, unreliable), a cached 1000 ms row that would change every number."""
-    import pandas as pd
-
+    (spread 8/6 as above, unreliable), a cached 1000 ms row that would change every number, and a
+    fresh row without a calibration (NaN), which is not a timing."""
     from aobench.experiment.runner import calibration_summary
 
-    table = pd.DataFrame({"calibration_ms": [*np.arange(1.0, 12.0), 1000.0], "cache_hit": [False] * 11 + [True]})
-    summary = calibration_summary(table)
+    rows = [{"calibration_ms": float(v), "cache_hit": False} for v in np.arange(1.0, 12.0)]
+    rows += [{"calibration_ms": 1000.0, "cache_hit": True}, {"calibration_ms": float("nan"), "cache_hit": False}]
+    summary = calibration_summary(rows)
     assert summary["tasks"] == 11 and summary["median_ms"] == 6.0
     assert (summary["min_ms"], summary["max_ms"], summary["p10_ms"], summary["p90_ms"]) == (1.0, 11.0, 2.0, 10.0)
     assert summary["spread"] == pytest.approx(8.0 / 6.0) and summary["unreliable"] is True

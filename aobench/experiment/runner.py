@@ -12,6 +12,7 @@ run's stored output and its stored score both read back intact. The runner never
 from __future__ import annotations
 
 import fcntl
+import functools
 import json
 import os
 import signal
@@ -21,7 +22,7 @@ import time
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 from aobench import __version__
 from aobench.errors import UserError
@@ -45,13 +46,29 @@ EXIT_FAILED_ROWS = 3  # `aobench run` completed, but some rows failed (README, "
 EXIT_INTERRUPTED = 130
 
 
-class RunResult(NamedTuple):
-    table: Any  # pandas.DataFrame, one row per method run
-    run_dir: Path | None
+class RunResult:
+    """A finished run: its run folder, how many rows it has and how many failed, and its results
+    table (pandas, one row per method run); unpacks as ``(table, run_dir)``. The table is read from
+    the run folder's results.parquet when first asked for, so a caller that needs only the folder and
+    the counts (``aobench run --quiet``) never imports pandas (README, "Experiment files")."""
 
-    @property
-    def failures(self) -> int:
-        return int((self.table["status"] != "ok").sum()) if len(self.table) else 0
+    def __init__(self, run_dir: Path | None, rows: int = 0, failures: int = 0) -> None:
+        self.run_dir = run_dir
+        self.rows = rows
+        self.failures = failures
+
+    @functools.cached_property
+    def table(self):
+        if self.run_dir is None:  # a dry run renders nothing
+            import pandas as pd
+
+            return pd.DataFrame()
+        from aobench.results.folder import read_manifest, read_results
+
+        return read_results(self.run_dir, tuple(read_manifest(self.run_dir)["metrics"]))[0]
+
+    def __iter__(self):
+        return iter((self.table, self.run_dir))
 
 
 class RunInterrupted(UserError):
@@ -184,28 +201,52 @@ def _row(job: MethodJob, plan: Plan, status: str, error: str | None, outcome: Ru
 # ---------------------------------------------------------------- the run folder's images
 
 
-def _copy_entry(plan: Plan, run_dir: Path, kind: str, key: str, stem: Path, entry=None) -> str | None:
-    """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
-    (not a score's FLIP map), its PNG preview; the run folder's relative path of the .npz, or None
-    when the entry is not intact. ``entry``: the entry already read and checked (a cached run's),
-    so it is not read again."""
-    from aobench.output import write_accessibility
+class _Images:
+    """The run folder's copies of store entries, under ``images/`` (README, "The run folder"). Each
+    folder is checked to lie inside the run folder once, not each file: resolving every path was a
+    tenth of a cached rerun, and a file name is one component that atomic_write replaces (never
+    writing through a link there)."""
 
-    if entry is None:  # copied as bytes: decoded only to encode a preview
-        entry = plan.store.get(kind, key, decode=False)
-    if entry is None or entry.npz is None:
-        return None
-    name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
-    target = contained(run_dir, run_dir / name)
-    atomic_write(target, lambda fh: fh.write(entry.npz))
-    png = target.parent / f"{stem.name}.png"
-    if entry.preview is not None:  # the store's checked preview: bytes copied, not encoded again
-        atomic_write(png, lambda fh: fh.write(entry.preview))
-    elif kind != "score":  # an image stored before previews were: encoded from its arrays
-        decoded = plan.store.get(kind, key)
-        if decoded is not None and "accessibility" in decoded.arrays:
-            write_accessibility(png, decoded.arrays["accessibility"], {})
-    return name.as_posix()
+    def __init__(self, plan: Plan, run_dir: Path) -> None:
+        self.plan = plan
+        self.run_dir = run_dir
+        self.folders: dict[Path, Path] = {}
+
+    def copy(self, kind: str, key: str, stem: Path, entry=None) -> str | None:
+        """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
+        (not a score's FLIP map), its PNG preview; the run folder's relative path of the .npz, or None
+        when the entry is not intact. ``entry``: the entry already read and checked (a cached run's),
+        so it is not read again."""
+        from aobench.output import write_accessibility
+
+        store = self.plan.store
+        if entry is None:  # copied as bytes: decoded only to encode a preview
+            entry = store.get(kind, key, decode=False)
+        if entry is None or entry.npz is None:
+            return None
+        name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
+        if stem.parent not in self.folders:
+            self.folders[stem.parent] = contained(self.run_dir, self.run_dir / stem.parent)
+        folder = self.folders[stem.parent]
+        atomic_write(folder / name.name, lambda fh: fh.write(entry.npz))
+        png = folder / f"{stem.name}.png"
+        if entry.preview is not None:  # the store's checked preview: bytes copied, not encoded again
+            atomic_write(png, lambda fh: fh.write(entry.preview))
+        elif kind != "score":  # an image stored before previews were: encoded from its arrays
+            decoded = store.get(kind, key)
+            if decoded is not None and "accessibility" in decoded.arrays:
+                write_accessibility(png, decoded.arrays["accessibility"], {})
+        return name.as_posix()
+
+    def run(self, job: MethodJob, stored=None) -> str | None:
+        """Copy a run's image and its score's FLIP map into the run folder; ``stored``: the (run, score)
+        entries ``_cached`` has read and checked, else they are read here."""
+        run, score = stored or (None, None)
+        stem = Path("images") / job.view.folder / f"{job.method}-{job.key[:12]}"
+        name = self.copy("run", job.key, stem, run)
+        if name is not None:  # the score's FLIP map, for the report's grid (a score stored without one: none)
+            self.copy("score", job.score_key, Path(flip_map_file(name)).with_suffix(""), score)
+        return name
 
 
 def _reference_name(ref: ReferenceJob, plan: Plan) -> str:
@@ -217,17 +258,6 @@ def _definition_name(kind: str, d, plan: Plan) -> str:
     primary definition, ``<kind>-r<radius>-<falloff>-<weighting>`` for another one (swept, or one a
     method estimates)."""
     return kind if d == plan.definition else f"{kind}-r{d.radius:g}-{d.falloff}-{d.weighting}"
-
-
-def _image(job: MethodJob, plan: Plan, run_dir: Path, stored=None) -> str | None:
-    """Copy a run's image and its score's FLIP map into the run folder; ``stored``: the (run, score)
-    entries ``_cached`` has read and checked, else they are read here."""
-    run, score = stored or (None, None)
-    stem = Path("images") / job.view.folder / f"{job.method}-{job.key[:12]}"
-    name = _copy_entry(plan, run_dir, "run", job.key, stem, run)
-    if name is not None:  # the score's FLIP map, for the report's grid (a score stored without one: none)
-        _copy_entry(plan, run_dir, "score", job.score_key, Path(flip_map_file(name)).with_suffix(""), score)
-    return name
 
 
 # ---------------------------------------------------------------- the output folder's lock
@@ -321,12 +351,10 @@ def run(
     off by default here, since a script mostly wants the table and a report takes seconds of
     plotting (README, "Python API").
     """
-    import pandas as pd
-
     plan = make_plan(source, out)
     if dry_run:
         print_plan(plan)
-        return RunResult(pd.DataFrame(), None)
+        return RunResult(None)
     label = str(plan.path) if plan.path else "<experiment>"
     try:
         plan.store.writable()
@@ -389,8 +417,10 @@ def execute(
         if on_row is not None:
             on_row(row)
 
+    images = _Images(plan, run_dir) if run_dir is not None else None
+
     def image(job: MethodJob, stored=None) -> str | None:
-        return _image(job, plan, run_dir, stored) if run_dir is not None else None
+        return images.run(job, stored) if images is not None else None
 
     pending_refs = [r for r in references if force or not _reference_cached(r, plan)]
     bar.advance(len(references) - len(pending_refs))
@@ -487,20 +517,22 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
         bar.close()
         log.close()
     rows.sort(key=lambda row: order[row["task_key"]])  # plan order, whatever order tasks finished in
+    images = _Images(plan, run_dir)
     for job in {j.heightfield["key"]: j for j in plan.runs if j.heightfield}.values():  # per view and definition
         name = _definition_name("heightfield", job.definition, plan)
-        _copy_entry(plan, run_dir, "heightfield", job.heightfield["key"], Path("images") / job.view.folder / name)
+        images.copy("heightfield", job.heightfield["key"], Path("images") / job.view.folder / name)
     for ref in plan.references:
         if ref.key not in reference_errors:
-            _copy_entry(
-                plan, run_dir, "reference", ref.key, Path("images") / ref.view.folder / _reference_name(ref, plan)
-            )
-    table = write_results(run_dir, rows, plan.metrics)
+            images.copy("reference", ref.key, Path("images") / ref.view.folder / _reference_name(ref, plan))
+    write_results(run_dir, rows, plan.metrics)
     if status == "complete":  # flicker and the rest need a path's frames in order (aobench/experiment/paths.py)
         from aobench.experiment.paths import path_summaries
 
         write_paths(run_dir, path_summaries(plan, rows))
-    failures = int((table["status"] != "ok").sum()) if len(table) else 0
+    status_counts: dict[str, int] = {}
+    for row in rows:  # the rows as results.parquet holds them
+        status_counts[row["status"]] = status_counts.get(row["status"], 0) + 1
+    failures = len(rows) - status_counts.get("ok", 0)
     manifest.update(
         {
             "status": status,
@@ -509,7 +541,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
             "task_time_s": done.task_seconds,
             "rows": len(rows),
             "failures": failures,
-            "status_counts": {s: int(n) for s, n in table["status"].value_counts().items()} if len(table) else {},
+            "status_counts": dict(sorted(status_counts.items(), key=lambda item: -item[1])),
             "reference_failures": {
                 f"{ref.view.folder}/{_reference_name(ref, plan)}": reference_errors[ref.key]
                 for ref in plan.references
@@ -517,7 +549,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
             },
             "error": str(fault) if fault else None,
             "load_avg_after": load_average(),
-            "calibration": calibration_summary(table),
+            "calibration": calibration_summary(rows),
         }
     )
     write_manifest(run_dir, manifest)
@@ -525,10 +557,10 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
         raise fault
     if status == "interrupted":
         raise RunInterrupted(f"interrupted: {len(rows)} of {len(plan.runs)} rows finished and are kept in {run_dir}")
-    return RunResult(table, run_dir)
+    return RunResult(run_dir, len(rows), failures)
 
 
-def calibration_summary(table) -> dict[str, Any]:
+def calibration_summary(rows: list[dict]) -> dict[str, Any]:
     """The calibration kernel over the tasks this run timed (cached rows were timed earlier): its
     median, range, 10th and 90th percentiles and spread (p90 - p10) / median; a spread above
     CALIBRATION_SPREAD_LIMIT marks the run's timings unreliable (README, "Timing")."""
@@ -536,10 +568,9 @@ def calibration_summary(table) -> dict[str, Any]:
 
     from aobench.timing import CALIBRATION_SPREAD_LIMIT, calibration_spread
 
-    if not len(table) or "calibration_ms" not in table:
-        return {"tasks": 0}
-    fresh = table[(~table["cache_hit"].astype(bool)) & table["calibration_ms"].notna()]
-    values = fresh["calibration_ms"].to_numpy(float)
+    fresh = [row.get("calibration_ms") for row in rows if not row.get("cache_hit")]
+    values = np.array([v for v in fresh if v is not None], dtype=np.float64)
+    values = values[~np.isnan(values)]
     if not values.size:
         return {"tasks": 0}
     spread = calibration_spread(values)
@@ -557,10 +588,11 @@ def calibration_summary(table) -> dict[str, Any]:
 
 
 def _reference_cached(ref: ReferenceJob, plan: Plan) -> bool:
-    """The reference, and the height-field reference traced with it, both intact in the store."""
+    """The reference, and the height-field reference traced with it, both intact in the store (their
+    bytes checked against their checksums; not decoded, as a cached run's are not)."""
     hf = plan.heightfields.get(ref.key)
-    return plan.store.get("reference", ref.key) is not None and (
-        hf is None or plan.store.get("heightfield", hf["key"]) is not None
+    return plan.store.get("reference", ref.key, decode=False) is not None and (
+        hf is None or plan.store.get("heightfield", hf["key"], decode=False) is not None
     )
 
 

@@ -110,10 +110,16 @@ PATH_COLUMNS = {
 }
 
 
-def tidy_paths(rows: list[dict[str, Any]]):
-    """The per-path table of ``rows`` with PATH_COLUMNS' order and dtypes, then the parameter columns."""
+def _paths_columns(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, str]]:
+    """paths.parquet's columns and the fixed ones' dtypes."""
     params = sorted({k for row in rows for k in row if k.startswith("param_")})
-    return _typed_table(rows, [*PATH_COLUMNS, *params], PATH_COLUMNS)
+    return [*PATH_COLUMNS, *params], PATH_COLUMNS
+
+
+def paths_arrow(rows: list[dict[str, Any]]):
+    """The per-path table of ``rows`` with PATH_COLUMNS' order and dtypes, then the parameter columns,
+    as the Arrow table paths.parquet stores (:func:`_arrow_table`)."""
+    return _arrow_table(rows, *_paths_columns(rows))
 
 
 def metric_dtype(name: str) -> str:
@@ -151,22 +157,35 @@ def params_json(params: dict[str, Any]) -> str:
     return json.dumps(params, sort_keys=True)
 
 
-def tidy_table(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
-    """The results table of ``rows`` with the contract's column order and dtypes."""
+def _results_columns(rows: list[dict[str, Any]], metrics: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
+    """results.parquet's columns in order and the fixed ones' dtypes."""
     fixed = column_dtypes(metrics)
     params = sorted({k for row in rows for k in row if k.startswith("param_")})
     scores = (*(m for m in METRIC_COLUMNS if m in metrics), *NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)
-    return _typed_table(rows, [*VIEW_COLUMNS, *RUN_COLUMNS, *scores, *params, *BOOKKEEPING_COLUMNS], fixed)
+    return [*VIEW_COLUMNS, *RUN_COLUMNS, *scores, *params, *BOOKKEEPING_COLUMNS], fixed
+
+
+def tidy_table(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
+    """The results table of ``rows`` with the contract's column order and dtypes."""
+    return _typed_table(rows, *_results_columns(rows, metrics))
+
+
+def results_arrow(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
+    """:func:`tidy_table` as the Arrow table results.parquet stores (:func:`_arrow_table`)."""
+    return _arrow_table(rows, *_results_columns(rows, metrics))
+
+
+def _column_dtypes(rows: list[dict[str, Any]], order: list[str], fixed: dict[str, str]) -> list[tuple[str, str]]:
+    """Each column of ``order`` with its dtype: ``fixed``'s, else the one its values imply (:func:`_param_dtype`)."""
+    return [(column, fixed.get(column) or _param_dtype([row.get(column) for row in rows])) for column in order]
 
 
 def _typed_table(rows: list[dict[str, Any]], order: list[str], fixed: dict[str, str]):
-    """``rows`` as a DataFrame with columns ``order``: each column in its ``fixed`` dtype, the others
-    (parameter columns) in the dtype their values imply (:func:`_param_dtype`)."""
+    """``rows`` as a DataFrame with columns ``order``, each in its dtype (:func:`_column_dtypes`)."""
     import pandas as pd
 
     table = pd.DataFrame([{c: row.get(c) for c in order} for row in rows], columns=order)
-    for column in order:
-        dtype = fixed.get(column) or _param_dtype([row.get(column) for row in rows])
+    for column, dtype in _column_dtypes(rows, order, fixed):
         if dtype in ("list", "strings"):
             table[column] = [list(v) if isinstance(v, list | tuple) else [] for v in table[column]]
         elif dtype == "object":
@@ -176,6 +195,14 @@ def _typed_table(rows: list[dict[str, Any]], order: list[str], fixed: dict[str, 
         else:
             table[column] = table[column].astype(dtype)
     return table
+
+
+def _arrow_table(rows: list[dict[str, Any]], order: list[str], fixed: dict[str, str]):
+    """What ``pyarrow.Table.from_pandas(_typed_table(rows, order, fixed), preserve_index=False)`` gives,
+    pandas metadata included, built without pandas (aobench/results/arrow.py)."""
+    from aobench.results import arrow
+
+    return arrow.table([(c, dtype, [row.get(c) for row in rows]) for c, dtype in _column_dtypes(rows, order, fixed)])
 
 
 def _param_dtype(values: list) -> str:

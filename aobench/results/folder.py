@@ -13,7 +13,7 @@ from typing import Any
 
 from aobench.errors import UserError
 from aobench.fileio import atomic_write
-from aobench.results.contract import MANIFEST_KIND, SCHEMA_VERSION, tidy_paths, tidy_table
+from aobench.results.contract import MANIFEST_KIND, SCHEMA_VERSION, paths_arrow, results_arrow, tidy_table
 
 MANIFEST = "manifest.json"
 ROWS = "rows.jsonl"
@@ -71,14 +71,17 @@ class RowLog:
         self.file.close()
 
 
-def write_results(run_dir: Path, rows: list[dict], metrics: tuple[str, ...]):
-    """results.parquet with the contract's columns and dtypes; returns the table as stored."""
-    import pandas as pd
+def write_results(run_dir: Path, rows: list[dict], metrics: tuple[str, ...]) -> Path:
+    """results.parquet with the contract's columns and dtypes (read it back with :func:`read_results`)."""
+    return _write_parquet(Path(run_dir) / RESULTS, results_arrow(rows, metrics))
 
-    path = Path(run_dir) / RESULTS
-    table = tidy_table(rows, metrics)
-    atomic_write(path, lambda fh: table.to_parquet(fh, index=False))
-    return pd.read_parquet(path)
+
+def _write_parquet(path: Path, table) -> Path:
+    """An Arrow table with its pandas metadata as pandas' DataFrame.to_parquet(index=False) writes it
+    (pyarrow's writer, snappy), without importing pandas."""
+    import pyarrow.parquet as pq
+
+    return atomic_write(path, lambda fh: pq.write_table(table, fh, compression="snappy"))
 
 
 def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, list[str], list[str]]:
@@ -119,8 +122,7 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
 def write_paths(run_dir: Path, rows: list[dict]) -> None:
     """paths.parquet, the per-path summary (README, "Per-path metrics"); nothing when no row is of a path."""
     if rows:
-        table = tidy_paths(rows)
-        atomic_write(Path(run_dir) / PATHS, lambda fh: table.to_parquet(fh, index=False))
+        _write_parquet(Path(run_dir) / PATHS, paths_arrow(rows))
 
 
 def read_paths(run_dir: Path):
