@@ -7,7 +7,7 @@ The report reads only what a run stored (``manifest.json``, ``results.parquet`` 
 
 
 # Loaded on first use (PEP 562): ``aobench`` imports aobench.report.cli to build its parser on every
-# call, and that must not load pandas, numpy or matplotlib for ``--help`` or ``aobench run``.
+# call, and that must not load pandas or numpy for ``--help`` or ``aobench run``.
 _EXPORTS = {
     "RunFolder": "aobench.report.load",
     "load_run": "aobench.report.load",

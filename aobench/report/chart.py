@@ -19,9 +19,11 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
+from aobench.report.figures import PNG_COMPRESS_LEVEL
 from aobench.report.raster import FONT_PX, LINE_PX, text_size
 
 FONT_FAMILY = "DejaVu Sans, Bitstream Vera Sans, Verdana, sans-serif"  # the metrics text_size measures
+NOTE_PX = 12  # annotations beside points, smaller than labels
 GRID = "#d9d9d9"
 AXIS = "#000000"
 
@@ -82,7 +84,7 @@ def png_data_uri(pixels: np.ndarray) -> str:
     from PIL import Image
 
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(pixels, dtype=np.uint8)).save(buf, format="PNG", compress_level=1)
+    Image.fromarray(np.ascontiguousarray(pixels, dtype=np.uint8)).save(buf, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -216,6 +218,13 @@ class Axes:
     def band(self, x, low, high, colour: str, alpha: float = 0.18) -> None:
         self._add("band", x, low, high=np.asarray(high, float), colour=colour, alpha=alpha)
 
+    def note(self, x: float, y: float, text: str) -> None:
+        """A small label beside the point (x, y)."""
+        self._add("note", [x], [y], colour=AXIS, text=text)
+
+    def vline(self, x: float, colour: str, dash: str | None = "5 3", width: float = 1.0) -> None:
+        self._add("vline", [x], [], colour=colour, dash=dash, width=width)
+
     def hline(self, y: float, colour: str, dash: str | None = "2 3", width: float = 1.4, label: str | None = None) -> None:
         self._add("hline", [], [y], colour=colour, dash=dash, width=width)
         if label:
@@ -306,6 +315,12 @@ class Axes:
 
     def _item_svg(self, kind: str, x, y, kw) -> str:
         colour = kw["colour"]
+        if kind == "vline":
+            _, by, _, bh = self.box
+            if not (np.isfinite(x[0]) and (x[0] > 0 or not self.x.log)):
+                return ""
+            px = _n(float(self.px(x[0])))
+            return f'<path d="M{px} {_n(by)}V{_n(by + bh)}" stroke="{colour}" stroke-width="{_n(kw["width"])}"{_dash(kw["dash"])} fill="none"/>'
         if kind == "hline":
             bx, _, bw, _ = self.box
             if not (np.isfinite(y[0]) and (y[0] > 0 or not self.y.log)):
@@ -328,6 +343,10 @@ class Axes:
                 out.append(f'<rect x="{_n(x0)}" y="{_n(y0)}" width="{_n(x1 - x0)}" height="{_n(y1 - y0)}" fill="{colour}"/>')
             return "".join(out)
         ok = self._ok(x, y)
+        if kind == "note":
+            if not ok.all():
+                return ""
+            return text_svg(float(self.px(x)[0]) + 5, float(self.py(y)[0]) - 5, kw["text"], size=NOTE_PX)
         if kind == "xerr":
             ok &= self._ok(kw["low"], y) & self._ok(kw["high"], y)
             px, py = self.px(x[ok]), self.py(y[ok])
@@ -394,6 +413,21 @@ def legend_svg(x: float, y: float, entries: list[LegendEntry]) -> str:
     return "".join(out)
 
 
+def panels(width: float, height: float, count: int = 1, title: str = "") -> tuple[Figure, list[Axes]]:
+    """A figure ``width`` x ``height`` pixels with ``count`` panels side by side, margins for tick
+    labels and axis labels, and the title wrapped above; :meth:`Figure.legend_below` adds the legend."""
+    import textwrap
+
+    lines = textwrap.wrap(title, int(width / 8)) if title else []
+    top, left, right, bottom, gap = 12 + LINE_PX * len(lines), 80.0, 16.0, 2 * FONT_PX + 30, 90.0
+    panel = (width - left - right - gap * (count - 1)) / count
+    fig = Figure(width, height)
+    if lines:
+        fig.text_lines(width / 2, 6, lines)
+    axes = [fig.add_axes(left + k * (panel + gap), top, panel, height - top - bottom) for k in range(count)]
+    return fig, axes
+
+
 class Figure:
     """An SVG figure ``width`` x ``height`` pixels: panels, free text, legends and images."""
 
@@ -412,6 +446,16 @@ class Figure:
 
     def text(self, x: float, y: float, text: str, anchor: str = "start", rotate: float = 0.0) -> None:
         self.extra.append(text_svg(x, y, text, anchor, rotate=rotate))
+
+    def legend_below(self) -> None:
+        """One legend of every panel's labelled series (each label once), centred under the figure,
+        which grows to hold it."""
+        entries = list({e.label: e for ax in self.axes for e in ax.legend_entries}.values())
+        if not entries:
+            return
+        w, h = legend_size(entries)
+        self.legend(max((self.width - w) / 2, 4), self.height, entries)
+        self.height = math.ceil(self.height + h + 8)
 
     def legend(self, x: float, y: float, entries: list[LegendEntry]) -> None:
         if entries:

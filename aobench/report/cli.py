@@ -2,7 +2,7 @@
 [--formats png,svg,pdf] [--error-scale shared|per-view]``.
 
 This module imports nothing heavy at import time (``aobench`` builds its parser from it on every
-call, ``--help`` included): the report's modules and matplotlib load when the verb runs.
+call, ``--help`` included): the report's modules, pandas and Pillow load when the verb runs.
 
 ``add_parser(subparsers)`` adds it to the ``aobench`` command; ``main`` runs it alone
 (``python -m aobench.report``) with the same error handling as ``aobench``: a UserError is one

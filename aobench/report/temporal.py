@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from aobench.report import chart
 from aobench.report import document as doc
 from aobench.report.build import Files, slug
-from aobench.report.figures import SavedFigure, new_figure, styled
+from aobench.report.figures import SavedFigure
 from aobench.report.images import load_accessibility, load_reference, srgb_encode, symmetric_range
 from aobench.report.load import RunFolder
-from aobench.report.plots import MARKERS, PALETTE
+from aobench.report.plots import DPI, MARKERS, PALETTE
 from aobench.report.tables import Column, Table
 from aobench.results import read_paths
 
@@ -251,50 +252,33 @@ def _compare(a: float, b: float) -> str:
 
 
 def over_frames_figure(group: list[dict]):
-    with styled():
-        fig = new_figure(8.6, 3.4)
-        left, right = fig.subplots(1, 2)
-        for i, r in enumerate(group):
-            colour, marker = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
-            start = int(r["first_frame"])
-            rmse = list(r["rmse_frames"])
-            left.plot(range(start, start + len(rmse)), rmse, color=colour, marker=marker, markersize=3, label=_label(r))
-            flicker = list(r["flicker_frames"])
-            right.plot(range(start + 1, start + 1 + len(flicker)), flicker, color=colour, marker=marker, markersize=3)
-        ref = group[0].get("reference_flicker")
-        if ref is not None and math.isfinite(ref):
-            right.axhline(ref, color="black", linestyle=":", linewidth=1)
-        left.set(xlabel="frame", ylabel="RMSE")
-        right.set(xlabel="frame", ylabel="flicker")
-        fig.legend(loc="outside lower center", ncols=2)
+    fig, (left, right) = chart.panels(8.6 * DPI, 3.4 * DPI, 2)
+    for i, r in enumerate(group):
+        colour, marker = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
+        start = int(r["first_frame"])
+        rmse = list(r["rmse_frames"])
+        left.line(range(start, start + len(rmse)), rmse, colour, marker=marker, radius=2.5, label=_label(r))
+        flicker = list(r["flicker_frames"])
+        right.line(range(start + 1, start + 1 + len(flicker)), flicker, colour, marker=marker, radius=2.5)
+    ref = group[0].get("reference_flicker")
+    if ref is not None and math.isfinite(ref):
+        right.hline(ref, "#000000", dash="1.5 3", width=1.0, label="the reference's flicker")
+    left.xlabel, left.ylabel, right.xlabel, right.ylabel = "frame", "RMSE", "frame", "flicker"
+    fig.legend_below()
     return fig
 
 
 def flicker_error_figure(rows: list[dict]):
-    with styled():
-        fig = new_figure(6.4, 4.2)
-        ax = fig.subplots()
-        labels = list(dict.fromkeys(_label(r) for r in rows))
-        for r in rows:
-            i = labels.index(_label(r))
-            ax.scatter(
-                r["rmse_mean"],
-                r["flicker"],
-                color=PALETTE[i % len(PALETTE)],
-                marker=MARKERS[i % len(MARKERS)],
-                label=_label(r),
-            )
-            ax.annotate(
-                f"{r['scene']}/{r['path']}",
-                (r["rmse_mean"], r["flicker"]),
-                fontsize=7,
-                xytext=(3, 3),
-                textcoords="offset points",
-            )
-        handles, names = ax.get_legend_handles_labels()
-        unique = dict(zip(names, handles, strict=True))
-        ax.legend(unique.values(), unique.keys(), fontsize=7)
-        ax.set(xlabel="RMSE, mean over the frames", ylabel="flicker")
+    fig, (ax,) = chart.panels(6.4 * DPI, 4.2 * DPI)
+    labels = list(dict.fromkeys(_label(r) for r in rows))
+    for r in rows:
+        i = labels.index(_label(r))
+        ax.scatter([r["rmse_mean"]], [r["flicker"]], PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)], 4.0)
+        ax.note(r["rmse_mean"], r["flicker"], f"{r['scene']}/{r['path']}")
+    for i, label in enumerate(labels):
+        ax.legend_entries.append(chart.LegendEntry(label, PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]))
+    ax.xlabel, ax.ylabel = "RMSE, mean over the frames", "flicker"
+    fig.legend_below()
     return fig
 
 
@@ -351,11 +335,9 @@ def _grey(a: np.ndarray) -> np.ndarray:
 
 
 def _error_rgb(error: np.ndarray, scale: float) -> np.ndarray:
-    from matplotlib import colormaps
+    from aobench.report.raster import colour_mapped
 
-    v = np.where(np.isfinite(error), np.clip(error / scale, -1, 1), 0.0)
-    rgb = (colormaps["RdBu"]((v + 1) / 2)[..., :3] * 255).round().astype(np.uint8)
-    rgb[~np.isfinite(error)] = 0
+    rgb = colour_mapped(error, "RdBu", -scale, scale, "#000000")
     return np.repeat(np.repeat(rgb, ZOOM, axis=0), ZOOM, axis=1)
 
 

@@ -10,10 +10,13 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from aobench.errors import UserError
+from aobench.report import chart
 from aobench.report import document as doc
 from aobench.report.build import Files
-from aobench.report.figures import new_figure, styled
+from aobench.report.plots import DPI, PALETTE
 from aobench.report.tables import Column, Table
 
 
@@ -92,61 +95,58 @@ def _best_table(best, objective: str) -> Table:
 
 
 def _train_test(ok, objective: str):
-    fig = new_figure(4.6, 4.0)
-    with styled():
-        ax = fig.add_subplot()
-        feasible = ok[ok["feasible"].astype(bool)]
-        over = ok[~ok["feasible"].astype(bool)]
-        ax.scatter(feasible["train_error"], feasible["test_error"], s=14, label="within budget")
-        if len(over):
-            ax.scatter(over["train_error"], over["test_error"], s=14, marker="x", label="over budget")
-        lo = float(min(ok["train_error"].min(), ok["test_error"].min()))
-        hi = float(max(ok["train_error"].max(), ok["test_error"].max()))
-        ax.plot([lo, hi], [lo, hi], color="grey", linewidth=0.8, label="test = train")
-        ax.set_xlabel(f"train {objective}")
-        ax.set_ylabel(f"test {objective}")
-        ax.legend()
+    fig, (ax,) = chart.panels(4.6 * DPI, 4.0 * DPI)
+    feasible = ok[ok["feasible"].astype(bool)]
+    over = ok[~ok["feasible"].astype(bool)]
+    ax.scatter(feasible["train_error"], feasible["test_error"], PALETTE[0], "o", 3.0, label="within budget")
+    if len(over):
+        ax.scatter(over["train_error"], over["test_error"], PALETTE[1], "X", 3.5, label="over budget")
+    lo = float(min(ok["train_error"].min(), ok["test_error"].min()))
+    hi = float(max(ok["train_error"].max(), ok["test_error"].max()))
+    ax.line([lo, hi], [lo, hi], "#808080", width=1.0, label="test = train")
+    ax.xlabel, ax.ylabel = f"train {objective}", f"test {objective}"
+    fig.legend_below()
     return fig
 
 
 def _history(trials, objective: str, budgets):
-    fig = new_figure(5.6, 3.4)
-    with styled():
-        ax = fig.add_subplot()
-        ok = trials[trials["status"] == "ok"]
-        ax.scatter(ok["trial"], ok["train_error"], s=12, label="trial")
-        best, line = math.inf, []
-        for t in trials.itertuples():
-            if t.status == "ok" and t.feasible and t.train_error < best:
-                best = t.train_error
-            line.append(best)
-        what = f"best within {max(budgets):g} ms" if budgets else "best so far"
-        ax.step(trials["trial"], line, where="post", color="C1", label=what)
-        ax.set_xlabel("trial")
-        ax.set_ylabel(f"train {objective}")
-        ax.legend()
+    fig, (ax,) = chart.panels(5.6 * DPI, 3.4 * DPI)
+    ok = trials[trials["status"] == "ok"]
+    ax.scatter(ok["trial"], ok["train_error"], PALETTE[0], "o", 2.5, label="trial")
+    best, xs, ys = math.inf, [], []
+    for t in trials.itertuples():
+        if t.status == "ok" and t.feasible and t.train_error < best:
+            if math.isfinite(best):  # a step: the best so far holds until this trial improves on it
+                xs.append(t.trial)
+                ys.append(best)
+            best = t.train_error
+        xs.append(t.trial)
+        ys.append(best)
+    what = f"best within {max(budgets):g} ms" if budgets else "best so far"
+    ax.line(xs, ys, PALETTE[1], label=what)
+    ax.xlabel, ax.ylabel = "trial", f"train {objective}"
+    fig.legend_below()
     return fig
 
 
 def _front(ok, front, objective: str, budgets):
-    fig = new_figure(5.6, 3.6)
-    with styled():
-        ax = fig.add_subplot()
-        ax.scatter(ok["time_ms"], ok["test_error"], s=12, color="lightgrey", label="trial")
-        ax.plot(front["time_ms"], front["test_error"], marker="o", markersize=4, color="C0", label="Pareto front")
-        for b in budgets:
-            ax.axvline(b, color="C3", linewidth=0.8, linestyle="--")
-        ax.set_xlabel("time (ms, mean over training views)")
-        ax.set_ylabel(f"test {objective}")
-        ax.legend()
+    fig, (ax,) = chart.panels(5.6 * DPI, 3.6 * DPI)
+    ax.scatter(ok["time_ms"], ok["test_error"], "#b3b3b3", "o", 2.5, label="trial")
+    ax.line(front["time_ms"], front["test_error"], PALETTE[0], marker="o", radius=3.0, label="Pareto front")
+    for b in budgets:
+        ax.vline(b, PALETTE[3])
+    ax.xlabel, ax.ylabel = "time (ms, mean over training views)", f"test {objective}"
+    fig.legend_below()
     return fig
 
 
 def _importances(values: dict[str, float]):
-    names = sorted(values, key=values.get)
-    fig = new_figure(4.8, 0.5 + 0.3 * len(names))
-    with styled():
-        ax = fig.add_subplot()
-        ax.barh(names, [values[n] for n in names])
-        ax.set_xlabel("importance (share of the training error's variance)")
+    names = sorted(values, key=values.get, reverse=True)
+    fig, (ax,) = chart.panels(max(4.8 * DPI, 90 + 60 * len(names)), 3.4 * DPI)
+    ax.categories(names)
+    ax.rotate_xticks = True
+    ax.bars(np.arange(len(names)), [values[n] for n in names], 0.6, PALETTE[0])
+    ax.ylabel = "importance (share of the training error's variance)"
+    depth = ax.xtick_depth()
+    fig.height = math.ceil(fig.height + depth)
     return fig
