@@ -417,6 +417,16 @@ def test_the_zoom_window_is_the_worst_region():
     assert zoom_window(error, 64) == (0, 0, 20)  # never larger than the image
 
 
+def test_the_report_says_each_step(synthetic, tmp_path):
+    """write_report's progress lines, in order: what it read, the views, the figures, the documents."""
+    run_dir, _files = synthetic
+    lines: list[str] = []
+    files = write_report(run_dir, tmp_path / "out", progress=lines.append)
+    assert [line.split(" ")[0] for line in lines] == ["read", "tables", "drawing", "writing"], lines
+    assert lines[1] == "tables and image maps of 2 views"
+    assert lines[2].startswith(f"drawing {len(files.figures)} figures on ")
+
+
 def test_a_run_report_draws_its_figures_without_matplotlib(synthetic, tmp_path):
     """The run report's plots and grids are SVG written by aobench.report.chart (README "Reports",
     "Speed"): writing one imports no matplotlib (only the tuning and temporal sections still do)."""

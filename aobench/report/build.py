@@ -42,8 +42,13 @@ class Files:
     data: list[Path] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)  # what the reported run(s) lack (incomplete runs)
     formats: tuple[str, ...] = DEFAULT_FORMATS  # copies beside each figure's own format (README "Reports")
+    progress: Callable[[str], None] | None = field(default=None, repr=False)  # one line per step of the report
     _jobs: list = field(default_factory=list, repr=False)  # figures queued by later()
     _pinned: list = field(default_factory=list, repr=False)  # those that must run in this process
+
+    def say(self, message: str) -> None:
+        if self.progress is not None:
+            self.progress(message)
 
     @property
     def figures_dir(self) -> Path:
@@ -91,9 +96,11 @@ class Files:
 
     def draw_figures(self) -> None:
         """Draw and save every figure queued by :meth:`later`."""
-        from aobench.report.parallel import run_jobs
+        from aobench.report.parallel import processes, run_jobs
 
         jobs, pinned, self._jobs, self._pinned = self._jobs, self._pinned, [], []
+        if jobs or pinned:
+            self.say(f"drawing {len(jobs) + len(pinned)} figures on {processes()} process(es)")
         run_jobs(jobs, pinned)
 
     def plot_data(self, name: str, header: list[str], rows: list[list]) -> Path:
@@ -109,6 +116,7 @@ class Files:
 
     def write_documents(self, blocks: list, title: str) -> None:
         self.draw_figures()  # report.html embeds the figures
+        self.say("writing report.md and report.html")
         self.out.mkdir(parents=True, exist_ok=True)
         self.markdown = self.out / "report.md"
         self.html = self.out / "report.html"

@@ -55,6 +55,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def terminal_progress():
+    """A printer of the report's steps on stderr when it is a terminal (a log or a pipe gets none)."""
+    if not sys.stderr.isatty():
+        return None
+    return lambda message: print(f"aobench report: {message}", file=sys.stderr, flush=True)
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     # the default output is inside the run folder: checked only when it exists, so that a missing run
     # folder is still reported as such by the loader (and not created here)
@@ -68,7 +75,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             raise UserError("--allow-mixed-devices needs two run folders to compare")
         from aobench.report.run_report import write_report
 
-        files = write_report(args.run_dir, args.out, formats=formats, error_scale=args.error_scale)
+        files = write_report(args.run_dir, args.out, formats=formats, error_scale=args.error_scale, progress=terminal_progress())
     else:
         from aobench.report.compare import write_comparison
 

@@ -74,23 +74,28 @@ def write_report(
     *,
     formats: tuple[str, ...] = DEFAULT_FORMATS,
     error_scale: str = "shared",
+    progress=None,
 ) -> Files:
     """Write the report of a run folder into ``out`` (default: the run folder); what was written.
 
-    ``formats``: the figure formats (PNG always, SVG and PDF on request); ``error_scale``: the image
-    grids' error colour bars ``shared`` by every view, or ``per-view``."""
+    ``formats``: copies of every figure beside its own format (plots and grids SVG; png, svg, pdf);
+    ``error_scale``: the image grids' error colour bars ``shared`` by every view, or ``per-view``;
+    ``progress``: called with one line per step (the CLI prints them on a terminal)."""
     if error_scale not in ERROR_SCALES:
         raise UserError(f"--error-scale: {error_scale!r}: expected one of {', '.join(ERROR_SCALES)}")
     run = load_run(run_dir)
-    files = Files(Path(out) if out is not None else run.path, missing=list(run.missing), formats=tuple(formats))
+    files = Files(
+        Path(out) if out is not None else run.path, missing=list(run.missing), formats=tuple(formats), progress=progress
+    )
+    files.say(f"read {len(run.table)} rows of {len(run.views())} views from {run.source}")
     blocks = run_blocks(run, files, error_scale)
     files.write_documents(blocks, f"aobench report: {run.label}")
     return files
 
 
-def report_run(run_dir: str | Path) -> Path:
+def report_run(run_dir: str | Path, progress=None) -> Path:
     """The report of a run folder, written into it (what ``aobench run`` calls at the end); report.html."""
-    return write_report(run_dir).html
+    return write_report(run_dir, progress=progress).html
 
 
 class ViewAnalysis:
@@ -153,6 +158,7 @@ def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> lis
     if metric is None:
         blocks.append(doc.Text("No scored rows: nothing to tabulate or plot."))
     sectioned = temporal.section_views(run, analyses)  # a camera path's first frame stands for its frames
+    files.say(f"tables and image maps of {len(sectioned)} views")
     for a in sectioned:
         if metric is not None:
             a.tables = summary_tables(run, a)
