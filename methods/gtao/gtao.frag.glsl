@@ -26,13 +26,10 @@ float gtao_fade(float r) {
 // The pixel is p = z * ray0; the step's sample rays change by ray_step per step. Samples are taken
 // in the slice's frame (aobench/glsl/march.glsl), where v = -ray0 / |ray0| and
 // d.v = ((1 + c^2) d.z - a0 d_along) / |ray0|: a multiply and a multiply-add per sample.
-float gtao_horizon_cos(vec2 step_vec, float z, vec3 ray0, vec2 ray_step) {
+float gtao_horizon_cos(vec2 step_vec, float z, AobMarchFrame frame, float inv_ray_len, float steps_inside) {
     float horizon = -1.0;
-    AobMarchFrame frame = aob_march_frame(ray0.xy, ray_step);
-    float inv_ray_len = inversesqrt(dot(ray0, ray0));
     float v_z = frame.cross_scale * inv_ray_len, v_along = frame.a0 * inv_ray_len;
     ivec2 size = ivec2(u_resolution);
-    float steps_inside = aob_steps_on_screen(ivec2(gl_FragCoord.xy), step_vec, size);
     for (int j = 1; j <= STEPS; ++j) {
         ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j)));
         // Branch-light, as HBAO's march: every step is fetched and decided by selects (a uniform
@@ -78,21 +75,29 @@ void main() {
     vec3 v = normalize(-p);
     vec3 ray0 = aob_view_ray(gl_FragCoord.xy);
     vec2 ray_per_px = aob_view_ray_per_px();
+    float inv_ray_len = inversesqrt(dot(ray0, ray0));
     // The radius projected to pixels at this depth (R_px = R * focal_px / z, as HBAO), clamped.
     float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
     float step_px = radius_px / float(STEPS);
     vec2 jitter = aob_jitter(px);
 
     float visibility = 0.0, hemisphere = 0.0;
-    for (int k = 0; k < SLICES; ++k) {
+    // A do-while, not a for: llvmpipe runs a loop that NIR leaves rolled (this one is too large to
+    // unroll) under lane masks, and a for loop's exit test at the top lets one more pass run the whole
+    // body, fetches included, with every lane off; the test at the end stops after the last pass
+    // (README "Built-in methods").
+    int k = 0;
+    do {
         // slices cover half a turn: each one marches both ways
         float phi = AOB_PI * (float(k) + jitter.x) / float(SLICES);
         AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, n);
         // horizon angles on either side, clamped to the normal's hemisphere [gamma - pi/2, gamma + pi/2],
         // with their cosines and sines: a clamped side's are those of gamma +- pi/2
-        vec2 ray_step = s.step_vec * ray_per_px;
-        float c_pos = gtao_horizon_cos(s.step_vec, z, ray0, ray_step);
-        float c_neg = gtao_horizon_cos(-s.step_vec, z, ray0, -ray_step);
+        // one frame and one on-screen count for both sides (aobench/glsl/march.glsl)
+        AobMarchFrame frame = aob_march_frame(ray0.xy, s.step_vec * ray_per_px);
+        vec2 steps_inside = aob_steps_on_screen(px, s.step_vec, ivec2(u_resolution));
+        float c_pos = gtao_horizon_cos(s.step_vec, z, frame, inv_ray_len, steps_inside.x);
+        float c_neg = gtao_horizon_cos(-s.step_vec, z, aob_march_frame_reversed(frame), inv_ray_len, steps_inside.y);
         // h_pos = acos(c_pos) in [0, pi] and -h_neg = acos(c_neg) in [0, pi], where cos decreases: a side
         // is clamped when its cosine is below that of its bound, cos(gamma + pi/2) = -sin gamma and
         // cos(pi/2 - gamma) = sin gamma
@@ -108,7 +113,7 @@ void main() {
         visibility += s.normal_length * 0.25 * (2.0 * s.cos_gamma + 2.0 * h_sum * s.sin_gamma
             - gtao_cos_2h_minus_gamma(cs_neg, s) - gtao_cos_2h_minus_gamma(cs_pos, s));
         hemisphere += s.normal_length * (s.cos_gamma + s.gamma * s.sin_gamma);
-    }
+    } while (++k < SLICES);
     // The paper divides by the number of slices: its slice average integrates the hemisphere to 1
     // only for directions spread evenly over the half turn. Snapped steps bend the directions
     // towards the texel grid (a 2-texel step allows only 8 of them), and the average of an open

@@ -62,7 +62,12 @@ void main() {
 
     ivec2 size = ivec2(u_resolution);
     float occlusion = 0.0;
-    for (int k = 0; k < DIRECTIONS; ++k) {
+    // A do-while, not a for: llvmpipe runs a loop that NIR leaves rolled (this one is too large to
+    // unroll) under lane masks, and a for loop's exit test at the top lets one more pass run the whole
+    // body, fetches included, with every lane off; the test at the end stops after the last pass
+    // (README "Built-in methods").
+    int k = 0;
+    do {
         float theta = HBAO_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
         vec2 dir = vec2(cos(theta), sin(theta));
 #if SNAP_TEXELS
@@ -76,7 +81,7 @@ void main() {
         // (ratios of its components) do not see: no normalize
         vec2 march = step_vec;
         vec2 ray_step = step_vec * ray_per_px;
-        float steps_inside = aob_steps_on_screen(px, step_vec, size);
+        float steps_inside = aob_steps_on_screen(px, step_vec, size).x;
 #else
         vec2 march = dir;
         vec2 ray_step = dir * (step_px * ray_per_px);
@@ -127,10 +132,11 @@ void main() {
             // Background is skipped and only occluders within R count. zs > 0 is the whole background
             // test: an infinite or NaN depth makes r infinite or NaN, and so does r2 = 0 (r = 0 * inf),
             // and either fails r < R, so a select never reads the NaN of s.
-            bool rises = marching && zs > 0.0 && r < float(RADIUS) && s > sin_horizon + HBAO_RISE_EPSILON;
+            float rise = s - sin_horizon;
+            bool rises = marching && zs > 0.0 && r < float(RADIUS) && rise > HBAO_RISE_EPSILON;
 #if ATTENUATION == ATTENUATION_PER_SAMPLE
             // the paper's variant: W(r_i) (sin h_i - sin h_{i-1}) each time the horizon rises
-            direction_occlusion += rises ? hbao_falloff(r) * (s - sin_horizon) : 0.0;
+            direction_occlusion += rises ? hbao_falloff(r) * rise : 0.0;
 #else
             horizon_weight = rises ? hbao_falloff(r) : horizon_weight;
 #endif
@@ -141,7 +147,7 @@ void main() {
         direction_occlusion = horizon_weight * (sin_horizon - sin_tangent);
 #endif
         occlusion += direction_occlusion;
-    }
+    } while (++k < DIRECTIONS);
     // Opposite directions have opposite tangent elevations, so with an even number of
     // directions the sum never exceeds DIRECTIONS; with an odd number it can, slightly: clamp.
     out_accessibility = clamp(1.0 - occlusion / float(DIRECTIONS), 0.0, 1.0);
