@@ -346,10 +346,9 @@ def run(
     inputs, so a rerun computes only what changed; ``force`` recomputes everything the run needs
     (G-buffers, references, method runs and scores). Raises RunInterrupted on SIGINT/SIGTERM.
     ``progress``: a progress bar on stderr; None (the default) shows it only when stderr is a
-    terminal, so a script's or a pipe's log holds no bar. ``report``: write report.md and
-    report.html into the run folder at the end, as ``aobench run`` does unless ``--no-report``;
-    off by default here, since a script mostly wants the table and a report takes seconds of
-    plotting (README, "Python API").
+    terminal, so a script's or a pipe's log holds no bar (with it, the report's steps). ``report``:
+    write report.md and report.html into the run folder at the end, as ``aobench run`` does unless
+    ``--no-report``; off by default here, since a script mostly wants the table (README, "Python API").
     """
     plan = make_plan(source, out)
     if dry_run:
@@ -365,15 +364,16 @@ def run(
     with output_lock(plan.output), _stop_on_sigterm():
         result = _run(plan, force, progress, executor, address)
     if report:
-        _write_report(result.run_dir)
+        _write_report(result.run_dir, progress)
     return result
 
 
-def _write_report(run_dir: Path) -> None:
+def _write_report(run_dir: Path, progress: bool) -> None:
     from aobench.report import report_run
 
+    say = (lambda message: print(f"aobench report: {message}", file=sys.stderr, flush=True)) if progress else None
     try:
-        report_run(run_dir)
+        report_run(run_dir, progress=say)
     except UserError as exc:  # the run itself succeeded; say why there is no report
         print(f"aobench: warning: no report: {exc}", file=sys.stderr)
 
