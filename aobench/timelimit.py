@@ -9,7 +9,6 @@ as the experiment's worker, aobench/experiment/executor.py).
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Callable
 from typing import Any
 
@@ -36,6 +35,8 @@ def run_with_time_limit(fn: Callable[..., Any], args: tuple, seconds: float, wha
     """``fn(*args)`` in a spawned child; its result, or its exception raised here. TimeLimitError
     naming ``what`` when it runs past ``seconds`` (counted once the child has started); UserError when
     the child dies. ``fn``, its arguments and its result must pickle."""
+    import multiprocessing as mp  # here, not at import: the command line imports this module for its default
+
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)

@@ -130,3 +130,29 @@ def test_no_gl_is_one_clear_message_and_exit_code_1(tmp_path):
     assert "Traceback" not in r.stderr
     assert r.stderr.startswith("aobench: error: no headless OpenGL")
     assert "libegl" in r.stderr
+
+
+def test_planning_without_gl_is_one_clear_message_after_the_files_are_checked(tmp_path):
+    """make_plan reads the renderer's name from a GL context made in a thread while it reads the files
+    (aobench/runtime/gl.py, RendererProbe): with no GL, `aobench run` says what to install, from the main
+    thread, with exit code 1; an experiment with a mistake is refused for the mistake first, as before."""
+    scene = tmp_path / "s.yaml"
+    scene.write_text(
+        "objects: [{shape: plane}]\ncameras: [{name: c, eye: [0, 1, 2], target: [0, 0, 0], resolution: [8, 8]}]\n"
+    )
+    good = tmp_path / "good.yaml"
+    good.write_text(f"name: x\nscenes: [{scene}]\nmethods: [hbao]\noutput: {tmp_path / 'out'}\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"name: x\nscenes: [{scene}]\nmethods: [no_such_method]\noutput: {tmp_path / 'out'}\n")
+    env = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json"), "EGL_PLATFORM": "surfaceless"}
+    for experiment, message in ((good, "aobench: error: no headless OpenGL"), (bad, f"aobench: error: {bad}")):
+        r = subprocess.run(
+            [sys.executable, "-m", "aobench", "run", str(experiment), "--no-report"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=120,
+        )
+        assert r.returncode == 1, r.stderr
+        assert "Traceback" not in r.stderr and r.stderr.startswith(message), r.stderr
+    assert "unknown method 'no_such_method'" in r.stderr

@@ -15,15 +15,16 @@ from __future__ import annotations
 import collections
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
-from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from aobench.errors import UserError
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
 
 START_TIMEOUT_S = 300.0
 STDERR_LINES_KEPT = 20
@@ -45,6 +46,10 @@ class LocalExecutor:
         self.relay: threading.Thread | None = None
 
     def _start(self) -> None:
+        # imported here: a cached rerun starts no worker (multiprocessing took 40 ms to import)
+        import socket
+        from multiprocessing.connection import Connection
+
         parent, child = socket.socketpair()
         package_root = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ)

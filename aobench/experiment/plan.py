@@ -223,7 +223,21 @@ def make_plan(
     methods: list[dict[str, Any]] | None = None,
 ) -> Plan:
     """Validate the experiment and every task it implies; nothing renders here. ``methods``, when
-    given, replaces the file's ``methods:`` (a study's trial setting, aobench/tune/)."""
+    given, replaces the file's ``methods:`` (a study's trial setting, aobench/tune/). ``renderer``: the
+    GL renderer's name for the keys, else this machine's, read from a GL context made while the
+    experiment is read (aobench/runtime/gl.py, RendererProbe)."""
+    if renderer is not None:
+        return _make_plan(source, out, lambda: renderer, methods)
+    from aobench.runtime.gl import RendererProbe
+
+    probe = RendererProbe()
+    try:
+        return _make_plan(source, out, probe.result, methods)
+    finally:
+        probe.join()  # also when the experiment is refused: no thread is left inside Mesa
+
+
+def _make_plan(source, out, renderer_of, methods) -> Plan:
     from aobench.methods import discover
     from aobench.metrics import METRIC_COLUMNS
 
@@ -289,10 +303,7 @@ def make_plan(
     if problem:
         raise ConfigError(f"{label}: output: cannot write to {output} ({problem})")
 
-    if renderer is None:
-        from aobench.runtime import gl_renderer, shared_gl_context
-
-        renderer = gl_renderer(shared_gl_context())
+    renderer = renderer_of()
     env = {"versions": versions(), "machine": machine(), "renderer": renderer}
 
     gbuffers, references, runs = [], [], []

@@ -47,6 +47,11 @@ class Entry:
     preview: bytes | None = None
 
 
+def _read(path: str) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read()
+
+
 def _checksum(record: dict) -> str:
     """SHA-256 of the metadata's canonical JSON: a flipped digit in a stored metric is caught."""
     return hashlib.sha256(json.dumps(record, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
@@ -90,10 +95,10 @@ class ArtifactStore:
         ``fresh_after`` (a ``--force`` run recomputes what earlier runs stored). ``decode=False``:
         the bytes checked against their checksums but the arrays left undecoded (``arrays`` empty),
         for a caller that only copies them."""
-        base = self._base(kind, key)
-        meta_file = base.with_suffix(".json")
+        # paths as strings: a cached rerun reads hundreds of entries, and pathlib's objects cost more than the reads
+        base = os.path.join(self.root, kind, key[:2], key)
         try:
-            text = meta_file.read_bytes()
+            text = _read(base + ".json")
         except FileNotFoundError:
             return None
         except OSError as exc:
@@ -112,7 +117,7 @@ class ArtifactStore:
         if digest is None:
             return Entry(meta, {}, None)
         try:
-            data = base.with_suffix(".npz").read_bytes()
+            data = _read(base + ".npz")
         except OSError as exc:
             return self._damaged(kind, key, f"arrays unreadable ({exc.strerror or exc})")
         if hashlib.sha256(data).hexdigest() != digest:
@@ -127,7 +132,7 @@ class ArtifactStore:
         preview = None
         if meta.get("png_sha256") is not None:
             try:
-                preview = base.with_suffix(".png").read_bytes()
+                preview = _read(base + ".png")
             except OSError as exc:
                 return self._damaged(kind, key, f"preview unreadable ({exc.strerror or exc})")
             if hashlib.sha256(preview).hexdigest() != meta["png_sha256"]:

@@ -87,6 +87,46 @@ def gl_renderer(ctx) -> str:
     return str(ctx.info.get("GL_RENDERER", "unknown"))
 
 
+class RendererProbe:
+    """The renderer string (:func:`gl_renderer`) of a context like :func:`shared_gl_context`'s, found in
+    a thread while the caller goes on: creating the EGL context is mostly Mesa loading its driver, which
+    runs outside the GIL, so planning a run reads its files meanwhile (README, "Experiment files"). The
+    thread's context is released in that thread, so it is never current in another one; a process that
+    already has the shared context answers from it at once."""
+
+    def __init__(self) -> None:
+        self._renderer: str | None = gl_renderer(_SHARED) if _SHARED is not None else None
+        self._error: BaseException | None = None
+        self._thread = None
+        if self._renderer is None:
+            import threading
+
+            self._thread = threading.Thread(target=self._probe, name="aobench-gl-renderer", daemon=True)
+            self._thread.start()
+
+    def _probe(self) -> None:
+        try:
+            ctx = create_gl_context()
+            try:
+                self._renderer = gl_renderer(ctx)
+            finally:
+                ctx.release()
+        except BaseException as exc:  # raised in the caller's thread by result()
+            self._error = exc
+
+    def join(self) -> None:
+        """Wait for the thread: a process must not exit while Mesa is still loading in it."""
+        if self._thread is not None:
+            self._thread.join()
+
+    def result(self) -> str:
+        """The renderer string; raises what creating the context raised (EnvironmentError_: no GL)."""
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._renderer
+
+
 _SHARED = None
 
 
