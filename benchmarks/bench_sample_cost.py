@@ -1,16 +1,17 @@
 """What one horizon sample's arithmetic costs against its texel fetch on this machine's GL (prints figures; not a test).
 
 HBAO 8 x 8's fetches at its own addresses (its shader's jitter, snapped steps and clamp, on bench_methods'
-1024 x 768 sphere_on_plane G-buffer), each fetch followed by one piece of per-sample work: nothing but a sum
-(the fetch-only floor of bench_methods), a chain of 2, 4 or 8 dependent multiply-adds, one inverse square
-root, the least a horizon search needs (the sample's offset, its squared length, the inverse square root
-that normalises the elevation and a running maximum: GTAO's search, background and border masks left out)
-and the least HBAO's per-sample attenuation needs (Bavoil, Sainz and Dimitrov 2008: W(r_i) (sin h_i -
-sin h_{i-1}) per rise, so r and sin h of every sample; the per-direction tangent replaced by the image
-plane). Each is a fragment pass timed round by round with the others (the order rotating, first calls
-discarded); the ratio to the floor is the median of the per-round ratios with its 95% bootstrap interval
-(aobench.timing.median_ci), beside min / min(floor), with the load average before and after. A method
-within 1.2x of its floor has the per-sample budget of the work that reads 1.2 here (README "Built-in methods").
+1024 x 768 sphere_on_plane G-buffer; a direction's fetches before its arithmetic, as in hbao.frag.glsl),
+each sample then given one piece of per-sample work: nothing but a sum (the fetch-only floor of
+bench_methods), a chain of 2, 4 or 8 dependent multiply-adds, one inverse square root, the least a horizon
+search needs (the sample's offset, its squared length, the inverse square root that normalises the elevation
+and a running maximum: GTAO's search, background and border masks left out) and the least HBAO's per-sample
+attenuation needs (Bavoil, Sainz and Dimitrov 2008: W(r_i) (sin h_i - sin h_{i-1}) per rise, so r and sin h
+of every sample; the per-direction tangent replaced by the image plane). Each is a fragment pass timed round
+by round with the others (the order rotating, first calls discarded); the ratio to the floor is the median
+of the per-round ratios with its 95% bootstrap interval (aobench.timing.median_ci), beside min / min(floor),
+with the load average before and after. A method within 1.2x of its floor has the per-sample budget of the
+work that reads 1.2 here (README "Built-in methods").
 
 Run with `python benchmarks/bench_sample_cost.py [--rounds N] [--resolution WxH]`.
 """
@@ -52,11 +53,15 @@ void main() {
         vec2 dir = vec2(cos(theta), sin(theta));
         vec2 step_vec = floor(dir * (step_px * (0.5 + jitter.y)) + 0.5);
         if (step_vec == vec2(0.0)) step_vec = floor(dir + 0.5);
+        float depth[STEPS];  // the direction's fetches before its arithmetic, as hbao.frag.glsl
+        for (int j = 0; j < STEPS; ++j) {
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
+            depth[j] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+        }
         @DIRECTION@
         for (int j = 0; j < STEPS; ++j) {
             float t = float(j + 1);
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * t));
-            float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+            float zs = depth[j];
             @SAMPLE@
         }
         @END@

@@ -18,6 +18,13 @@ struct AobSlice {
     float sin_gamma;
 };
 
+// The slice's screen step alone (aob_slice below takes it too), so that a march can fetch its
+// samples before the rest of the slice is computed.
+vec2 aob_slice_step(vec2 dir, float step_px, float step_jitter) {
+    vec2 step_vec = floor(dir * (step_px * (0.5 + step_jitter)) + 0.5);
+    return step_vec == vec2(0.0) ? floor(dir + 0.5) : step_vec;
+}
+
 // The slice of screen direction `dir` (unit) at view position p (view vector v = normalize(-p)),
 // unit normal n, samples `step_px` apart scaled by the step jitter in [0.5, 1.5). The step is
 // snapped to whole texels, as HBAO's is (README, "Built-in methods"): every sample is a texel
@@ -25,8 +32,7 @@ struct AobSlice {
 // and lies in the slice plane of the snapped direction.
 AobSlice aob_slice(vec2 dir, float step_px, float step_jitter, vec3 v, vec3 n) {
     AobSlice s;
-    s.step_vec = floor(dir * (step_px * (0.5 + step_jitter)) + 0.5);
-    if (s.step_vec == vec2(0.0)) s.step_vec = floor(dir + 0.5);
+    s.step_vec = aob_slice_step(dir, step_px, step_jitter);
     vec3 d = vec3(normalize(s.step_vec), 0.0);
     // the screen direction is the view-space direction (d, 0): pixels are square
     s.ortho = normalize(d - v * dot(d, v));

@@ -17,6 +17,17 @@ float gtao_fade(float r) {
     return range > 0.0 ? clamp((float(RADIUS) - r) / range, 0.0, 1.0) : 1.0;
 }
 
+// The depths of one side's STEPS samples, the j-th (1-based) at texel px + j * step_vec (clamped).
+// A slice's fetches all come before its arithmetic: llvmpipe calls a function for each texel fetch,
+// and every vector value live across a call is stored and reloaded around it (README "Built-in methods").
+void gtao_fetch_side(vec2 step_vec, out float depth[STEPS]) {
+    ivec2 size = ivec2(u_resolution);
+    for (int j = 1; j <= STEPS; ++j) {
+        ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j)));
+        depth[j - 1] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+    }
+}
+
 // The cosine of one side's horizon angle (measured from V): the highest sample within R, or -1
 // (straight behind) when none is. A faded sample's cosine is blended towards -1 by its fade. The
 // thickness heuristic (the paper's section on thin occluders): a sample below the current horizon
@@ -26,17 +37,15 @@ float gtao_fade(float r) {
 // The pixel is p = z * ray0; the step's sample rays change by ray_step per step. Samples are taken
 // in the slice's frame (aobench/glsl/march.glsl), where v = -ray0 / |ray0| and
 // d.v = ((1 + c^2) d.z - a0 d_along) / |ray0|: a multiply and a multiply-add per sample.
-float gtao_horizon_cos(vec2 step_vec, float z, AobMarchFrame frame, float inv_ray_len, float steps_inside) {
+float gtao_horizon_cos(float depth[STEPS], float z, AobMarchFrame frame, float inv_ray_len, float steps_inside) {
     float horizon = -1.0;
     float v_z = frame.cross_scale * inv_ray_len, v_along = frame.a0 * inv_ray_len;
-    ivec2 size = ivec2(u_resolution);
     for (int j = 1; j <= STEPS; ++j) {
-        ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j)));
-        // Branch-light, as HBAO's march: every step is fetched and decided by selects (a uniform
-        // trip count is what a SIMD rasterizer such as llvmpipe runs fastest). Samples that leave
-        // the screen end the march: nothing is known beyond the border.
+        // Branch-light, as HBAO's march: every step is decided by selects (a uniform trip count is
+        // what a SIMD rasterizer such as llvmpipe runs fastest). Samples that leave the screen end
+        // the march: nothing is known beyond the border.
         bool marching = float(j) <= steps_inside;
-        float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+        float zs = depth[j - 1];
         float dz = z - zs;  // d.z
         float d_along = aob_march_along(frame, z, zs, float(j));
         float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
@@ -90,14 +99,19 @@ void main() {
     do {
         // slices cover half a turn: each one marches both ways
         float phi = AOB_PI * (float(k) + jitter.x) / float(SLICES);
-        AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, n);
+        vec2 dir = vec2(cos(phi), sin(phi));
+        vec2 step_vec = aob_slice_step(dir, step_px, jitter.y);
+        float depth_pos[STEPS], depth_neg[STEPS];
+        gtao_fetch_side(step_vec, depth_pos);
+        gtao_fetch_side(-step_vec, depth_neg);
+        AobSlice s = aob_slice(dir, step_px, jitter.y, v, n);
         // horizon angles on either side, clamped to the normal's hemisphere [gamma - pi/2, gamma + pi/2],
         // with their cosines and sines: a clamped side's are those of gamma +- pi/2
         // one frame and one on-screen count for both sides (aobench/glsl/march.glsl)
         AobMarchFrame frame = aob_march_frame(ray0.xy, s.step_vec * ray_per_px);
         vec2 steps_inside = aob_steps_on_screen(px, s.step_vec, ivec2(u_resolution));
-        float c_pos = gtao_horizon_cos(s.step_vec, z, frame, inv_ray_len, steps_inside.x);
-        float c_neg = gtao_horizon_cos(-s.step_vec, z, aob_march_frame_reversed(frame), inv_ray_len, steps_inside.y);
+        float c_pos = gtao_horizon_cos(depth_pos, z, frame, inv_ray_len, steps_inside.x);
+        float c_neg = gtao_horizon_cos(depth_neg, z, aob_march_frame_reversed(frame), inv_ray_len, steps_inside.y);
         // h_pos = acos(c_pos) in [0, pi] and -h_neg = acos(c_neg) in [0, pi], where cos decreases: a side
         // is clamped when its cosine is below that of its bound, cos(gamma + pi/2) = -sin gamma and
         // cos(pi/2 - gamma) = sin gamma

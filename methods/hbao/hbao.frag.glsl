@@ -77,6 +77,24 @@ void main() {
         // step by [0.5, 1.5) before snapping, which keeps the samples on that line.
         vec2 step_vec = floor(dir * (step_px * (0.5 + jitter.y)) + 0.5);
         if (step_vec == vec2(0.0)) step_vec = floor(dir + 0.5);
+#endif
+        // All of the direction's fetches first, then its arithmetic: llvmpipe calls a function for
+        // each texel fetch, and every vector value live across a call is stored and reloaded around
+        // it (README "Built-in methods")
+        float depth[STEPS];
+#if !SNAP_TEXELS
+        bool inside[STEPS];
+#endif
+        for (int j = 0; j < STEPS; ++j) {
+#if SNAP_TEXELS
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
+#else
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y))));
+            inside[j] = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+#endif
+            depth[j] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+        }
+#if SNAP_TEXELS
         // the slice's normal below is scaled by |step_vec|, which the tangent's sine and cosine
         // (ratios of its components) do not see: no normalize
         vec2 march = step_vec;
@@ -112,17 +130,15 @@ void main() {
             // llvmpipe runs fastest). Samples that leave the screen end the march (nothing is
             // known beyond the border): `marching` stays false from there on.
 #if SNAP_TEXELS
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
             marching = float(j + 1) <= steps_inside;
             float t = float(j + 1);
 #else
             // samples on the exact line, depth from the texel they fall in: the mismatch that
             // snapping removes (the paper's argument for it)
             float t = float(j) + 0.5 + jitter.y;
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * t)));
-            marching = marching && all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+            marching = marching && inside[j];
 #endif
-            float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+            float zs = depth[j];
             float dz = z - zs;  // d.z
             float d_along = aob_march_along(frame, z, zs, t);
             float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
