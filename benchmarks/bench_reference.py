@@ -191,7 +191,7 @@ def heightfield_against_mitsuba(repeats: int) -> dict:
     from aobench.definition import AODefinition
     from aobench.gbuffer import render_gbuffer
     from aobench.mitsuba import mitsuba_scene
-    from aobench.reference.heightfield import DrjitTracer, depth_surface
+    from aobench.reference.heightfield import HeightfieldTracer, depth_surface
     from aobench.reference.integrator import DEFAULT_RAY_BUDGET, ao_pass, trace_primary
     from aobench.runtime import create_gl_context
     from aobench.scene import load_scene
@@ -202,8 +202,8 @@ def heightfield_against_mitsuba(repeats: int) -> dict:
     ms = mitsuba_scene(scene, cam, radius=definition.radius)
     hits = trace_primary(ms, cam)
     surface = depth_surface(render_gbuffer(create_gl_context(), scene, cam), cam, math.inf)
-    chain = DrjitTracer(surface, definition, "open")
-    flat = DrjitTracer(surface, definition, "open", levels=0)  # quad by quad: what the chain saves
+    chain = HeightfieldTracer(surface, definition, "open")
+    flat = HeightfieldTracer(surface, definition, "open", levels=0)  # quad by quad: what the chain saves
     spp = 8
     runs = {
         "mitsuba": lambda: ao_pass(ms, hits, definition, spp, 0, 0),

@@ -18,7 +18,7 @@ from aobench.gbuffer import render_gbuffer
 from aobench.methods import discover, render
 from aobench.methods.api import make_frame
 from aobench.reference import load_reference, trace_reference
-from aobench.reference.heightfield import DrjitTracer, depth_surface, trace_heightfield, trace_rays_numpy
+from aobench.reference.heightfield import HeightfieldTracer, depth_surface, trace_heightfield, trace_rays_numpy
 from aobench.runtime import select_mitsuba_variant
 from aobench.scene import load_scene, scene_from_dict
 from tests.test_reference import _z_checks
@@ -37,17 +37,17 @@ HBAO = discover(entry_points=False).get("hbao")
 )
 def test_the_traversal_matches_its_numpy_oracle(ctx, scene_dir, name, thickness, border, size):
     """The same rays (directions from the reference's sampler, cast to float64 for the oracle)
-    through the drjit traversal and the oracle's (all crossings solved and sorted, cells found from
-    midpoints): the same rays hit, at the same distance to 2e-5 R. The tolerance is float32's:
-    positions of a few units carry 5e-7 of rounding, and the crossing t's divide by denominators
-    that shrink for rays that barely move across the screen (measured at most 3.4e-6)."""
+    through the compiled traversal and the oracle's (all crossings solved and sorted, cells found
+    from midpoints): the same rays hit, at the same distance to 2e-5 R. Both are float64, so they
+    differ by rounding only (measured at most 1.1e-15 R in these cases); 2e-5 R is what the float32 tracer
+    before them needed."""
     select_mitsuba_variant()
     scene = load_scene(scene_dir / f"{name}.yaml")
     cam = dataclasses.replace(scene.camera(), resolution=(size, size * 3 // 4))
     gbuffer = render_gbuffer(ctx, scene, cam)
     definition = AODefinition(1.0, "linear", "uniform")
     cells = depth_surface(gbuffer, cam, thickness)
-    tracer = DrjitTracer(cells, definition, border)
+    tracer = HeightfieldTracer(cells, definition, border)
     pixel, d = tracer.pass_rays(0, len(cells.pixel), 8, 0, 3)
     t, hit = (np.asarray(a) for a in tracer.trace(pixel, d))
     t_oracle, hit_oracle = trace_rays_numpy(
@@ -63,7 +63,7 @@ def test_skipping_blocks_of_the_depth_chain_changes_no_hit(ctx, scene_dir):
     """The min-depth chain only skips blocks the ray passes in front of, so the traversal with it
     and quad by quad (levels=0, the traversal the oracle test checks at small sizes) agree ray for
     ray on an image large enough for blocks of 64 x 64 quads: the same rays hit, at the same t
-    (the skipped pieces are crossed at the same float32 crossings, so to rounding of 1e-6 R)."""
+    (the skipped pieces are crossed at the same float64 crossings: measured bit for bit)."""
     select_mitsuba_variant()
     scene = load_scene(scene_dir / "sphere_on_plane.yaml")
     cam = dataclasses.replace(scene.camera(), resolution=(128, 96))
@@ -71,10 +71,10 @@ def test_skipping_blocks_of_the_depth_chain_changes_no_hit(ctx, scene_dir):
     surface = depth_surface(render_gbuffer(ctx, scene, cam), cam, math.inf)
     out = []
     for levels in (None, 0):
-        tracer = DrjitTracer(surface, definition, "open", levels=levels)
+        tracer = HeightfieldTracer(surface, definition, "open", levels=levels)
         pixel, d = tracer.pass_rays(0, len(surface.pixel), 4, 0, 5)
         out.append([np.asarray(a) for a in tracer.trace(pixel, d)])
-    assert DrjitTracer(surface, definition, "open").levels == 7
+    assert HeightfieldTracer(surface, definition, "open").levels == 7
     (t, hit), (t0, hit0) = out
     assert hit0.sum() > 1000
     np.testing.assert_array_equal(hit, hit0)

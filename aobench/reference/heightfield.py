@@ -74,10 +74,11 @@ depth of every block around it but in front of the floor's own plane. The level 
 and falls after a refusal, and a refused block costs one ordinary quad step, so the hits are those
 of the quad-by-quad traversal.
 
-Vectorised in drjit (the Mitsuba reference's own backend: the llvm variant on the CPU, cuda on a
-GPU); ``trace_rays_numpy`` is the same surface traced independently (all crossings solved up front
-and sorted, the plane of each piece found from its midpoint, no skipping) in float64 NumPy, for
-the tests.
+Compiled with numba, one ray at a time in float64 (heightfield_kernel.py; README, "The height-field
+reference", "Speed"); the rays' directions come from the Mitsuba reference's own sampler in drjit.
+``trace_rays_numpy`` is the same surface traced independently (all crossings solved up front and
+sorted, the plane of each piece found from its midpoint, no skipping) in float64 NumPy, for the
+tests.
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ CREASE_DEG = 20.0
 # "The reference") is degrees wide.
 BEHIND_TOLERANCE = 2.0**-20
 GRAZING_TOLERANCE = 2.0**-16
+BOUNDS_PER_BLOCK = 4  # the view axis and bound_directions' three commonest normals
 
 
 @dataclass(eq=False)
@@ -342,70 +344,44 @@ def bound_chain(quad_bound: np.ndarray, levels: int) -> list[np.ndarray]:
     return chain
 
 
-def falloff_value(definition: AODefinition, t, hit):
-    """1 - V W(t) of one sample (drjit arrays): 1 where nothing was hit."""
-    import drjit as dr
-
-    ratio = t * (1.0 / definition.radius)
-    if definition.falloff == "none":
-        weight = dr.select(ratio < 1.0, 1.0, 0.0)
-    else:
-        weight = dr.maximum(1.0 - ratio if definition.falloff == "linear" else 1.0 - ratio * ratio, 0.0)
-    return dr.select(hit, 1.0 - weight, 1.0)
-
-
-def _vec3(a: np.ndarray):
-    import mitsuba as mi
-
-    a = np.ascontiguousarray(a, dtype=np.float32)
-    return mi.Vector3f(a[:, 0], a[:, 1], a[:, 2])
-
-
-def _incident(kx, ky, qx, qy, second):
-    """Whether pixel (kx, ky) is a corner of triangle ``second`` (0: 2q, 1: 2q + 1) of quad (qx, qy)."""
-    ox, oy = kx - qx, ky - qy
-    diagonal = ((ox == 0) & (oy == 0)) | ((ox == 1) & (oy == 1))
-    return diagonal | (second & (ox == 0) & (oy == 1)) | (~second & (ox == 1) & (oy == 0))
-
-
-class DrjitTracer:
-    """The traversal of the module docstring over drjit arrays; resident copies of the surface's
-    planes and of the min-depth chain (``levels`` of it; 0 traces quad by quad)."""
+class HeightfieldTracer:
+    """The traversal of the module docstring, compiled (heightfield_kernel.trace_rays), over the
+    surface's float64 planes and its bound chain (``levels`` of it; 0 traces quad by quad); the
+    rays' directions from the Mitsuba reference's sampler in drjit."""
 
     def __init__(self, surface: DepthSurface, definition: AODefinition, border: str, levels: int | None = None):
-        import drjit as dr
         import mitsuba as mi
 
         self.surface, self.definition, self.border = surface, definition, border
         wq, hq = surface.width - 1, surface.height - 1
         if levels is None:
             levels = min(MAX_LEVEL, max(0, math.ceil(math.log2(max(wq, hq)))))
-        self.plane = _vec3(surface.plane)
-        self.offset = mi.Float(surface.offset.astype(np.float32))
-        self.back = mi.Float(surface.back.astype(np.float32))
-        self.joined = mi.Bool(surface.joined)
-        self.facet = _vec3(surface.facet_normal)
-        self.origin = _vec3(surface.position)
-        self.pixels = mi.UInt32(surface.pixel)
-        self.hit_normal = _vec3(surface.normal[surface.pixel])
-        # the chain flattened, level after level, per direction; float32 rounded up keeps each bound a bound
-        chain = bound_chain(surface.quad_bound, levels)
-        self.level_start = mi.UInt32(np.cumsum([0] + [a[0].size for a in chain])[:-1].astype(np.uint32))
-        self.bound_normal = [tuple(float(x) for x in v) for v in surface.bound_normal]
-        self.chain = []
-        for k in range(len(surface.bound_normal)):
-            flat = np.concatenate([a[k].reshape(-1) for a in chain]) if chain else np.zeros(1)
-            flat32 = flat.astype(np.float32)
-            flat32 = np.where(flat32 < flat, np.nextafter(flat32, np.float32(np.inf)), flat32)
-            self.chain.append(mi.Float(flat32))
         self.levels = levels
-        dr.eval(self.plane, self.offset, self.back, self.joined, self.origin, self.pixels, self.hit_normal, self.chain)
-        dr.eval(self.level_start, self.facet)
+        # the chain flattened, level after level, one row of BOUNDS_PER_BLOCK bounds per block (one
+        # cache line); directions beyond the surface's have bound +inf (never skip), and a block with
+        # no surface (-inf) bounds -1e300: the kernel scales a - c by 1 + s d_z, where -inf would
+        # give inf - inf
+        chain = bound_chain(surface.quad_bound, levels)
+        self.level_start = np.cumsum([0] + [a[0].size for a in chain])[:-1].astype(np.int64)
+        k = len(surface.bound_normal)
+        if k > BOUNDS_PER_BLOCK:
+            raise ValueError(f"at most {BOUNDS_PER_BLOCK} bounding directions, got {k}")
+        flat = np.concatenate([a.reshape(k, -1) for a in chain], axis=1) if chain else np.zeros((k, 1))
+        self.chain = np.full((flat.shape[1], BOUNDS_PER_BLOCK), np.inf)
+        self.chain[:, :k] = np.maximum(flat.T, -1e300)
+        self.bounds = np.zeros((BOUNDS_PER_BLOCK, 3))
+        self.bounds[:k] = surface.bound_normal
+        # a plane's n, c and back plane side by side: one fetch per piece
+        self.planes = np.ascontiguousarray(np.column_stack([surface.plane, surface.offset, surface.back]))
+        self.pixels = mi.UInt32(surface.pixel)
+        n = np.ascontiguousarray(surface.normal[surface.pixel], dtype=np.float32)
+        self.hit_normal = mi.Vector3f(n[:, 0], n[:, 1], n[:, 2])
 
     def pass_rays(self, start: int, count: int, spp: int, pass_index: int, seed: int):
-        """(pixel, view-space direction) of the ``spp`` samples of pass ``pass_index`` of hit pixels
-        start .. start + count - 1: the Mitsuba reference's sampler (the same pixel ids, pass seeds
-        and warps), turned into view space by Mitsuba's own frame of the G-buffer's normal."""
+        """(pixel (N,) uint32, view-space directions (3, N) float32) of the ``spp`` samples of pass
+        ``pass_index`` of hit pixels start .. start + count - 1: the Mitsuba reference's sampler (the
+        same pixel ids, pass seeds and warps), turned into view space by Mitsuba's own frame of the
+        G-buffer's normal."""
         import drjit as dr
         import mitsuba as mi
 
@@ -415,173 +391,52 @@ class DrjitTracer:
         pixel = dr.gather(mi.UInt32, self.pixels, hit_index)
         n = dr.gather(mi.Vector3f, self.hit_normal, hit_index)
         u = pass_unit_square(pixel, j - local * spp, spp, pass_index, seed)
-        return pixel, mi.Frame3f(n).to_world(hemisphere(u, self.definition.weighting))
+        d = mi.Frame3f(n).to_world(hemisphere(u, self.definition.weighting))
+        return np.asarray(pixel), np.asarray(d)
 
-    def trace(self, pixel, d):
-        """(hit distance, hit) of rays from the centre of row-major ``pixel`` along unit ``d``.
+    def trace(self, pixel: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(hit distance, hit) of rays from the centre of row-major ``pixel`` along unit ``d`` (3, N),
+        traced in float64 (the directions are exact in it: float32 from the sampler); t = inf where
+        nothing is hit."""
+        return self.trace_samples(pixel, d, 1)[:2]
 
-        Float32 (the variant's Float) is enough: a plane is tested relative to the ray's own start
-        (g = n . o - c, formed once per piece from values of a few view units, rounding ~1e-7 of
-        them, far inside BEHIND_TOLERANCE's 2^-20 of the depth), and each crossing is one division
-        of such values; the oracle test bounds the hit distances' error at 2e-5 R."""
-        import drjit as dr
-        import mitsuba as mi
+    def trace_samples(self, pixel: np.ndarray, d: np.ndarray, spp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """trace's (hit distance, hit), and the mean of 1 - V W(t) over each run of ``spp`` rays
+        (1 where nothing is hit)."""
+        from aobench.reference.heightfield_kernel import FALLOFFS, trace_rays
 
         s = self.surface
-        w, h, f = s.width, s.height, mi.Float(s.focal_px)
-        wq, hq = w - 1, h - 1
-        o = dr.gather(mi.Vector3f, self.origin, pixel)
-        depth = -o.z
-        count = dr.width(pixel)
-        # nearer than the near plane no stored surface lies: the ray ends there
-        t_end = dr.select(d.z > 0, dr.minimum(self.definition.radius, (depth - s.near) / d.z), self.definition.radius)
-
-        def crossing(m, oc, dc):
-            # t where f (o + t d) = m (depth - t d.z): the column u = W/2 + m, or the row v = H/2 - m
-            return (m * depth - f * oc) / (f * dc + m * d.z)
-
-        def ahead(t_cross, t, moving):
-            # a crossing behind t is none: u(t) tends to a vanishing point short of the line
-            # (or, when that is far, float32 lost the sign of a near-zero denominator)
-            return dr.select(moving & (t_cross >= t), t_cross, dr.inf)
-
-        # du/dt and dv/dt keep their signs along the ray (a projected line is straight)
-        gx, gy = d.x * depth + o.x * d.z, d.y * depth + o.y * d.z
-        su = dr.select(gx == 0, 0.0, dr.sign(gx))
-        sv = dr.select(gy == 0, 0.0, -dr.sign(gy))
-        if self.border == "open":  # open from where the ray leaves the screen
-            t_end = dr.minimum(t_end, ahead(crossing(dr.select(su > 0, 0.5, -0.5) * w, o.x, d.x), 0.0, su != 0))
-            t_end = dr.minimum(t_end, ahead(crossing(dr.select(sv > 0, -0.5, 0.5) * h, o.y, d.y), 0.0, sv != 0))
-
-        def screen(t):
-            q = o + t * d
-            return 0.5 * w + f * q.x / -q.z, 0.5 * h - f * q.y / -q.z
-
-        kx, ky = mi.Int32(pixel % w), mi.Int32(pixel // w)
-        tolerance = depth * BEHIND_TOLERANCE
-        margin = 4 * tolerance  # a skip needs the ray clearly in front: rounding of n . q
-        bound_along = [
-            (n[0] * o.x + n[1] * o.y + n[2] * o.z, n[0] * d.x + n[1] * d.y + n[2] * d.z) for n in self.bound_normal
-        ]
-
-        def piece(t0, t1, cx, cy, joined, hit, t_hit):
-            """The plane under the middle of [t0, t1] in quad (cx, cy) (clamped to the quads): a
-            triangle of a ``joined`` quad, else the tangent plane of the nearest corner pixel.
-            (found, first occluded t)."""
-            u, v = screen(0.5 * (t0 + t1))
-            a = dr.clip(u - 0.5 - mi.Float(cx), 0.0, 1.0)
-            b = dr.clip(v - 0.5 - mi.Float(cy), 0.0, 1.0)
-            second = ~(a > b)
-            test = ~hit & (t1 > t0)
-            quad = mi.UInt32(cy * wq + cx)
-            px, py = cx + mi.Int32(a >= 0.5), cy + mi.Int32(b >= 0.5)
-            tri = dr.select(joined, 2 * quad + mi.UInt32(second), mi.UInt32(2 * wq * hq + py * w + px))
-            n = dr.gather(mi.Vector3f, self.plane, tri, test)
-            c = dr.gather(mi.Float, self.offset, tri, test)
-            back = dr.gather(mi.Float, self.back, tri, test)
-            # the ray starts on the planes through its own pixel: offset exactly 0 there
-            own = dr.select(joined, _incident(kx, ky, cx, cy, second), (px == kx) & (py == ky))
-            g = dr.select(own, 0.0, dr.dot(n, o) - c + tolerance)
-            back = back + dr.select(own, 0.0, tolerance)
-            slope = dr.dot(n, d)
-            slope = dr.select(own & (slope >= -GRAZING_TOLERANCE), 0.0, slope)
-            g0, g1 = g + slope * t0, g + slope * t1
-            inside = (g0 >= back) & (g0 < 0)
-            enters_front = (g0 >= 0) & (g1 < 0)
-            enters_back = (g0 < back) & (g1 >= back)
-            frac = dr.select(enters_front, -g0, back - g0) / (g1 - g0)
-            t_in = dr.select(inside, t0, t0 + dr.clip(frac, 0.0, 1.0) * (t1 - t0))
-            found = test & (inside | enters_front | enters_back)
-            return hit | found, dr.select(found, t_in, t_hit)
-
-        def body(qx, qy, level, t, t_hit, hit, active):
-            # -- a whole block of the chain, when the ray passes in front of all of it
-            skip = dr.zeros(mi.Bool, count)
-            t_skip, nx, ny = t, qx, qy
-            in_quads = (qx >= 0) & (qx < wq) & (qy >= 0) & (qy < hq)
-            if self.levels:
-                lv = dr.clip(level, 1, self.levels)
-                bx, by = qx >> lv, qy >> lv
-                lo_x, lo_y = bx << lv, by << lv
-                hi_x, hi_y = dr.minimum((bx + 1) << lv, wq), dr.minimum((by + 1) << lv, hq)
-                # the block's edges: the columns u = x + 1/2 and rows v = y + 1/2 through centres
-                ex = mi.Float(dr.select(su > 0, hi_x, lo_x)) + 0.5
-                ey = mi.Float(dr.select(sv > 0, hi_y, lo_y)) + 0.5
-                tbx = ahead(crossing(ex - 0.5 * w, o.x, d.x), t, su != 0)
-                tby = ahead(crossing(0.5 * h - ey, o.y, d.y), t, sv != 0)
-                t_out = dr.minimum(dr.minimum(tbx, tby), t_end)
-                level_width = mi.UInt32((wq + (1 << lv) - 1) >> lv)
-                start = dr.gather(mi.UInt32, self.level_start, mi.UInt32(lv - 1))
-                index = mi.UInt32(by) * level_width + mi.UInt32(bx) + start
-                # in front of one bounding plane of the block at both ends (n . q is linear in t)
-                skip = dr.zeros(mi.Bool, count)
-                for chain, (a, b) in zip(self.chain, bound_along, strict=True):
-                    c = dr.gather(mi.Float, chain, index, active & in_quads & ~skip)
-                    skip |= (a + b * t - c > margin) & (a + b * t_out - c > margin)
-                skip &= active & in_quads & (t_out > t)
-                u, v = screen(t_out)
-                cross_x = tbx <= tby
-                nx = dr.select(
-                    cross_x, dr.select(su > 0, hi_x, lo_x - 1), dr.clip(mi.Int32(dr.floor(u - 0.5)), lo_x, hi_x - 1)
-                )
-                ny = dr.select(
-                    cross_x, dr.clip(mi.Int32(dr.floor(v - 0.5)), lo_y, hi_y - 1), dr.select(sv > 0, hi_y, lo_y - 1)
-                )
-                t_skip = t_out
-            # -- otherwise the next piece of the quad, one per iteration (a packet of rays pays one
-            # piece's gathers, not three): up to the quad's diagonal (between its two triangles) or
-            # a pixel edge through it (between its corners' quarters), else up to its exit
-            tx = ahead(crossing(mi.Float(dr.select(su > 0, qx + 1, qx)) + 0.5 - 0.5 * w, o.x, d.x), t, su != 0)
-            ty = ahead(crossing(0.5 * h - 0.5 - mi.Float(dr.select(sv > 0, qy + 1, qy)), o.y, d.y), t, sv != 0)
-            t_next = dr.minimum(dr.minimum(tx, ty), t_end)
-
-            def inner(t_cross):
-                # a crossing at t is the one this piece starts from (the same float32 solve)
-                return dr.select((t_cross > t) & (t_cross < t_next), t_cross, t_next)
-
-            # a joined quad's pieces are split by its diagonal only, a quartered one's by the pixel
-            # edges through it only: at most three pieces either way
-            cx, cy = dr.clip(qx, 0, wq - 1), dr.clip(qy, 0, hq - 1)
-            step = active & ~skip
-            joined = dr.gather(mi.Bool, self.joined, mi.UInt32(cy * wq + cx), step)
-            c1 = crossing(mi.Float(qx - qy) - 0.5 * w + 0.5 * h, o.x + o.y, d.x + d.y)  # u - v = qx - qy
-            c2 = crossing(mi.Float(qx + 1) - 0.5 * w, o.x, d.x)  # u = qx + 1
-            c3 = crossing(0.5 * h - mi.Float(qy + 1), o.y, d.y)  # v = qy + 1
-            t_piece = dr.select(joined, inner(c1), dr.minimum(inner(c2), inner(c3)))
-            found, t_found = piece(t, t_piece, cx, cy, joined, ~step, t_hit)
-            found &= step
-            t_hit = dr.select(found, t_found, t_hit)
-            hit |= found
-            leaves = step & (t_piece >= t_next)
-            step_x = tx <= ty
-            qx = dr.select(skip, nx, dr.select(leaves & step_x, qx + mi.Int32(su), qx))
-            qy = dr.select(skip, ny, dr.select(leaves & ~step_x, qy + mi.Int32(sv), qy))
-            t = dr.select(skip, t_skip, dr.select(step, t_piece, t))
-            level = dr.select(skip, dr.minimum(level + 1, self.levels), dr.maximum(level - 1, 1))
-            done = found | (t >= t_end)
-            return qx, qy, level, t, t_hit, hit, active & ~done
-
-        qx = dr.select(su < 0, kx - 1, kx)
-        qy = dr.select(sv < 0, ky - 1, ky)
-        # under the surface's own plane at the pixel the ray enters the solid at once (facet_normals)
-        under = dr.dot(dr.gather(mi.Vector3f, self.facet, pixel), d) < -GRAZING_TOLERANCE
-        state = (qx, qy, dr.full(mi.Int32, 1, count), dr.zeros(mi.Float, count), dr.select(under, 0.0, dr.inf))
-        state = (*state, under, ~under & (t_end > 0))
-        *_, t_hit, hit, _active = dr.while_loop(state, lambda *s: s[-1], body)
-        return t_hit, hit
+        frame = np.array([s.width, s.height, s.focal_px, s.near, self.definition.radius, self.border == "open"], float)
+        t, hit, mean = np.empty(len(pixel)), np.empty(len(pixel), bool), np.empty(len(pixel) // spp)
+        trace_rays(
+            np.ascontiguousarray(pixel, dtype=np.int64),
+            np.ascontiguousarray(d),
+            spp,
+            FALLOFFS.index(self.definition.falloff),
+            s.position,
+            s.facet_normal,
+            self.planes,
+            s.joined,
+            self.bounds,
+            self.chain,
+            self.level_start,
+            self.levels,
+            frame,
+            np.array([BEHIND_TOLERANCE, GRAZING_TOLERANCE]),
+            t,
+            hit,
+            mean,
+        )
+        return t, hit, mean
 
     def ao_pass(self, spp: int, pass_index: int, seed: int, ray_budget: int) -> tuple[np.ndarray, int]:
         """Mean of ``spp`` samples per hit pixel for one pass (as integrator.ao_pass)."""
-        import drjit as dr
-
         count = len(self.surface.pixel)
         out = np.empty(count, np.float64)
         batch_pixels = max(1, ray_budget // spp)
         for start in range(0, count, batch_pixels):
             n = min(batch_pixels, count - start)
-            t_hit, hit = self.trace(*self.pass_rays(start, n, spp, pass_index, seed))
-            sums = dr.block_sum(falloff_value(self.definition, t_hit, hit), spp)
-            out[start : start + n] = np.asarray(sums, dtype=np.float64) / spp
+            out[start : start + n] = self.trace_samples(*self.pass_rays(start, n, spp, pass_index, seed), spp)[2]
         return out, count * spp
 
 
@@ -620,7 +475,7 @@ def trace_heightfield(
     variant = select_mitsuba_variant()
     t0 = time.perf_counter()
     cells = depth_surface(gbuffer, camera, float(thickness))
-    tracer = DrjitTracer(cells, definition, border)
+    tracer = HeightfieldTracer(cells, definition, border)
     count = len(cells.pixel)
     mean, stderr, passes, rays, spp_per_pass = progressive_passes(
         lambda spp, index: tracer.ao_pass(spp, index, seed, ray_budget),
@@ -665,7 +520,7 @@ def trace_heightfield(
 
 
 def trace_rays_numpy(surface: DepthSurface, radius: float, border: str, pixel: np.ndarray, d: np.ndarray):
-    """(hit distance, hit) per ray, float64: the surface traced independently of DrjitTracer.
+    """(hit distance, hit) per ray, float64: the surface traced independently of HeightfieldTracer.
 
     Every crossing in [0, t_end] of a line through pixel centres or pixel edges (the screen's
     edges among them) and of a quad diagonal is solved up front (the projection of the ray at
