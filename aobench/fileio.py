@@ -43,44 +43,49 @@ def write_error(exc: BaseException, path: str | Path | None = None) -> WriteErro
 _CREATE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
 
 
-def _temporary(path: Path) -> tuple[int, Path]:
+def _temporary(path: str) -> tuple[int, str]:
     """A new, empty file beside ``path`` (``.<name>.<random>.tmp``) and its descriptor. Created with mode
     0666, which the kernel reduces by the process's umask: the mode open() gives (mkstemp's is 0600),
     without reading the umask (os.umask can only read it by setting it, which races with threads)."""
+    folder, name = os.path.split(path)
     for _ in range(100):
-        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(4)}.tmp")
         try:
             return os.open(tmp, _CREATE, 0o666), tmp
         except FileExistsError:
             continue
-    raise FileExistsError(errno.EEXIST, "no unused temporary name", str(path))
+    raise FileExistsError(errno.EEXIST, "no unused temporary name", path)
 
 
 def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
     """Call ``write(fh)`` on a temporary file and rename it to ``path``: a reader (or a process killed
     mid-write) never sees a half-written file; a failed write leaves nothing behind. The file gets the
     mode ``open()`` would give it (0666 less the umask: 0644 under umask 022). A full disk or a folder
-    that cannot be written is a WriteError naming ``path``."""
-    path = Path(path)
+    that cannot be written is a WriteError naming ``path``. Paths are handled as strings: a cached
+    rerun writes hundreds of files, and pathlib's objects cost a fifth of each write."""
+    target = os.fspath(path)
     try:
         try:
-            fd, tmp = _temporary(path)
+            fd, tmp = _temporary(target)
         except FileNotFoundError:  # the folder is made only when it is missing (a run folder copies hundreds of files)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = _temporary(path)
+            os.makedirs(os.path.dirname(target) or ".", exist_ok=True)
+            fd, tmp = _temporary(target)
     except OSError as exc:
         raise (write_error(exc, path) or exc) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
         error = write_error(exc, path)
         if error is not None:
             raise error from None
         raise
-    return path
+    return Path(path)
 
 
 def check_output_dir(path: str | Path, what: str) -> Path:

@@ -8,10 +8,12 @@
    store, checked and copied into a new run folder) as a fraction of the cold run's wall time, over
    `--rounds` reruns (median and minimum). Target at most 1%.
 Every run is `aobench run EXPERIMENT --out DIR --no-report --quiet` as a whole process (imports
-included; README, "Set-up"), timed by its wall clock and by its CPU time (user + sys, less sensitive
-to other load on the machine); the 1-minute load average is printed before and after each part.
-Whether Python may write byte code is printed too: with PYTHONDONTWRITEBYTECODE set and no
-__pycache__ in the checkout, every run compiles aobench's modules again.
+included; README, "Set-up: two commands"), timed by its wall clock and by its CPU time (user + sys,
+less sensitive to other load on the machine); the 1-minute load average is printed before and after
+each part. Python's byte code: where PYTHONDONTWRITEBYTECODE is set (and the checkout has no
+__pycache__), every run compiles the modules it imports again, so the reruns are timed both as the
+environment has it and with byte code kept under a temporary PYTHONPYCACHEPREFIX (what a Python
+without that variable does after its first run), interleaved.
 
 `--baseline-src DIR`: also time the cached rerun of another source tree's `aobench` package (e.g.
 `git archive <commit> aobench methods | tar -x -C DIR`, with `ln -s methods DIR/aobench_methods`),
@@ -45,11 +47,11 @@ def load() -> str:
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def timed_run(experiment: Path, out: Path, source: Path | None = None) -> tuple[float, float]:
+def timed_run(experiment: Path, out: Path, source: Path | None, env: dict[str, str]) -> tuple[float, float]:
     """(wall s, CPU s) of one `aobench run` process and its workers; ``source``: a folder holding
     another `aobench` package to run instead of this checkout's."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    env = {**os.environ, "PYTHONPATH": str(source)} if source is not None else None
+    env = {**env, "PYTHONPATH": str(source)} if source is not None else env
     t0 = time.perf_counter()
     # `python -m` puts the working directory first on sys.path, before PYTHONPATH: run from the
     # baseline's folder, or this checkout's aobench/ would shadow it.
@@ -69,45 +71,53 @@ def latest_run(out: Path) -> Path:
     return sorted(out.glob("*/*/manifest.json"), key=lambda p: p.stat().st_mtime)[-1].parent
 
 
-def summary(label: str, times: list[tuple[float, float]]) -> str:
-    walls, cpus = [w for w, _ in times], [c for _, c in times]
-    return (
-        f"{label}: wall median {statistics.median(walls):.2f} s (min {min(walls):.2f}), "
-        f"CPU median {statistics.median(cpus):.2f} s, over {len(times)} reruns"
-    )
+def all_cached(out: Path) -> bool:
+    """Whether every row of the latest run folder under ``out`` was read from the store."""
+    return all(pq.read_table(latest_run(out) / "results.parquet", columns=["cache_hit"])["cache_hit"].to_pylist())
+
+
+def median(times: list[tuple[float, float]], which: int = 0) -> float:
+    return statistics.median(t[which] for t in times)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experiment", type=Path, default=ROOT / "experiments" / "default.yaml")
-    parser.add_argument("--rounds", type=int, default=5, help="cached reruns (each of this code and the baseline)")
+    parser.add_argument("--rounds", type=int, default=5, help="cached reruns of each kind")
     parser.add_argument("--baseline-src", type=Path, default=None, help="a folder with another aobench package")
     parser.add_argument("--no-report", action="store_true", help="do not time `aobench report` at the end")
     args = parser.parse_args()
     experiment = args.experiment.resolve()
-    baseline = args.baseline_src.resolve() if args.baseline_src is not None else None
-    bytecode = "not written (PYTHONDONTWRITEBYTECODE)" if os.environ.get("PYTHONDONTWRITEBYTECODE") else "written"
-    print(f"{experiment.name}: {os.cpu_count()} cores; Python byte code {bytecode}")
+    sources = {"this code": None}
+    if args.baseline_src is not None:
+        sources["baseline"] = args.baseline_src.resolve()
+    print(f"{experiment.name}: {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory() as tmp:
-        out, out_baseline = Path(tmp) / "out", Path(tmp) / "baseline"
+        envs = {"byte code as here": dict(os.environ)}
+        if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+            envs["byte code kept"] = {
+                **{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"},
+                "PYTHONPYCACHEPREFIX": str(Path(tmp) / "pycache"),
+            }
+            print("PYTHONDONTWRITEBYTECODE is set: reruns timed with it, and with byte code kept in a temporary folder")
+        outs = {label: Path(tmp) / label.replace(" ", "-") for label in sources}
         print(f"cold run, before: {load()}")
-        cold, cold_cpu = timed_run(experiment, out)
+        cold, cold_cpu = timed_run(experiment, outs["this code"], None, envs["byte code as here"])
         print(f"cold run, after:  {load()}")
-        manifest = json.loads((latest_run(out) / "manifest.json").read_text())
-        cold_dir = latest_run(out)
-        if baseline is not None:
-            timed_run(experiment, out_baseline, baseline)  # the baseline's own store
+        cold_dir = latest_run(outs["this code"])
+        manifest = json.loads((cold_dir / "manifest.json").read_text())
+        if "baseline" in sources:
+            timed_run(experiment, outs["baseline"], sources["baseline"], envs["byte code as here"])  # its own store
+        for env in envs.values():  # a first rerun writes the kept byte code; not timed
+            for label, source in sources.items():
+                timed_run(experiment, outs[label], source, env)
         print(f"cached reruns, before: {load()}")
-        reruns: dict[str, list[tuple[float, float]]] = {"this code": []}
-        if baseline is not None:
-            reruns["baseline"] = []
+        reruns: dict[tuple[str, str], list[tuple[float, float]]] = {(s, e): [] for s in sources for e in envs}
         for _ in range(args.rounds):
-            reruns["this code"].append(timed_run(experiment, out))
-            if baseline is not None:
-                reruns["baseline"].append(timed_run(experiment, out_baseline, baseline))
+            for (label, kind), times in reruns.items():
+                times.append(timed_run(experiment, outs[label], sources[label], envs[kind]))
         print(f"cached reruns, after:  {load()}")
-        cached_dir = latest_run(out)
-        hits = all(pq.read_table(cached_dir / "results.parquet", columns=["cache_hit"])["cache_hit"].to_pylist())
+        hits = {label: all_cached(outs[label]) for label in sources}
         report = None
         if not args.no_report:
             t0 = time.perf_counter()
@@ -124,15 +134,19 @@ def main() -> int:
         f"cold run: {cold:.2f} s wall, CPU {cold_cpu:.2f} s (whole process); worker task time {tasks:.2f} s; "
         f"overhead {cold / tasks:.3f}x (target <= 1.15)"
     )
-    print(summary("cached rerun", reruns["this code"]) + f" (every row from the store: {hits})")
-    median = statistics.median(w for w, _ in reruns["this code"])
-    print(f"cached / cold: {100 * median / cold:.2f}% by the median, target <= 1%")
-    if baseline is not None:
-        print(summary("baseline cached rerun", reruns["baseline"]))
-        base = statistics.median(w for w, _ in reruns["baseline"])
-        base_cpu = statistics.median(c for _, c in reruns["baseline"])
-        this_cpu = statistics.median(c for _, c in reruns["this code"])
-        print(f"baseline / this code, cached rerun: wall {base / median:.2f}x, CPU {base_cpu / this_cpu:.2f}x")
+    for (label, kind), times in reruns.items():
+        print(
+            f"cached rerun, {label}, {kind}: wall median {median(times):.2f} s (min {min(w for w, _ in times):.2f}), "
+            f"CPU median {median(times, 1):.2f} s; {100 * median(times) / cold:.2f}% of the cold run by the median "
+            f"(target <= 1%); every row from the store: {hits[label]}"
+        )
+    if "baseline" in sources:
+        for kind in envs:
+            this, base = reruns[("this code", kind)], reruns[("baseline", kind)]
+            print(
+                f"baseline / this code, cached rerun, {kind}: wall {median(base) / median(this):.2f}x, "
+                f"CPU {median(base, 1) / median(this, 1):.2f}x"
+            )
     if report is not None:
         print(f"(runs with --no-report; writing the report of the cold run: {report:.2f} s, done by default)")
     return 0

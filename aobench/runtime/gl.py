@@ -90,12 +90,13 @@ def gl_renderer(ctx) -> str:
 class RendererProbe:
     """The renderer string (:func:`gl_renderer`) of a context like :func:`shared_gl_context`'s, found in
     a thread while the caller goes on: creating the EGL context is mostly Mesa loading its driver, which
-    runs outside the GIL, so planning a run reads its files meanwhile (README, "Experiment files"). The
+    runs outside the GIL, so planning a run reads its files meanwhile (README, "Set-up: two commands"). The
     thread's context is released in that thread, so it is never current in another one; a process that
-    already has the shared context answers from it at once."""
+    already has the shared context, or has probed before, answers at once (as the shared context,
+    made once per process, did)."""
 
     def __init__(self) -> None:
-        self._renderer: str | None = gl_renderer(_SHARED) if _SHARED is not None else None
+        self._renderer: str | None = gl_renderer(_SHARED) if _SHARED is not None else _PROBED
         self._error: BaseException | None = None
         self._thread = None
         if self._renderer is None:
@@ -105,12 +106,14 @@ class RendererProbe:
             self._thread.start()
 
     def _probe(self) -> None:
+        global _PROBED
         try:
             ctx = create_gl_context()
             try:
                 self._renderer = gl_renderer(ctx)
             finally:
                 ctx.release()
+            _PROBED = self._renderer
         except BaseException as exc:  # raised in the caller's thread by result()
             self._error = exc
 
@@ -128,6 +131,7 @@ class RendererProbe:
 
 
 _SHARED = None
+_PROBED: str | None = None  # the renderer a RendererProbe of this process found
 
 
 def shared_gl_context():
