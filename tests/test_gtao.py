@@ -27,6 +27,7 @@ ORACLE_PARAMS = [
     {"jitter": "interleaved4x4", "seed": 11, "slices": 3, "steps": 5},
     {"jitter": "hash", "falloff_range": 0.5, "thickness": 0.3, "max_radius_px": 6.0},
     {"jitter": "interleaved4x4", "falloff_range": 1.0, "thickness": 1.0, "radius": 0.3, "slices": 1, "steps": 12},
+    {"jitter": "hash", "slices": 2, "steps": 40},  # more steps than HBAO's batch of fetches: GTAO fetches a side whole
 ]
 
 

@@ -26,6 +26,9 @@ ORACLE_PARAMS = [
     {"jitter": "hash", "falloff": "quadratic", "directions": 5, "steps": 3, "tangent_bias": 0.1},
     {"jitter": "interleaved4x4", "falloff": "none", "tangent": "orthographic", "max_radius_px": 6.0},
     {"jitter": "hash", "snap_texels": False, "steps": 12},
+    # more steps than one batch of fetches (32, hbao.frag.glsl): the march continues across batches
+    {"jitter": "none", "directions": 3, "steps": 48},
+    {"jitter": "hash", "snap_texels": False, "directions": 3, "steps": 40},
 ]
 
 

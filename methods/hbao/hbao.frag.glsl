@@ -18,6 +18,7 @@ const float HBAO_INV_RADIUS = 1.0 / float(RADIUS);  // hoisted: a multiply per s
 // is the horizon point, whose distance sets W in the `horizon` attenuation. Rises add up until
 // they pass the margin, so at most 1e-4 of a direction's sin h is lost.
 const float HBAO_RISE_EPSILON = 1e-4;
+const int HBAO_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (main)
 
 // Non-finite or non-positive depth is background (NaN, inf and 0 all land here).
 bool hbao_is_background(float z) { return !(z > 0.0) || isinf(z); }
@@ -78,22 +79,6 @@ void main() {
         vec2 step_vec = floor(dir * (step_px * (0.5 + jitter.y)) + 0.5);
         if (step_vec == vec2(0.0)) step_vec = floor(dir + 0.5);
 #endif
-        // All of the direction's fetches first, then its arithmetic: llvmpipe calls a function for
-        // each texel fetch, and every vector value live across a call is stored and reloaded around
-        // it (README "Built-in methods")
-        float depth[STEPS];
-#if !SNAP_TEXELS
-        bool inside[STEPS];
-#endif
-        for (int j = 0; j < STEPS; ++j) {
-#if SNAP_TEXELS
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
-#else
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y))));
-            inside[j] = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
-#endif
-            depth[j] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
-        }
 #if SNAP_TEXELS
         // the slice's normal below is scaled by |step_vec|, which the tangent's sine and cosine
         // (ratios of its components) do not see: no normalize
@@ -124,7 +109,27 @@ void main() {
         float direction_occlusion = 0.0;
         float horizon_weight = 0.0;
         bool marching = true;
-        for (int j = 0; j < STEPS; ++j) {
+        // All of a batch's fetches first, then its arithmetic: llvmpipe calls a function for each
+        // texel fetch, and every vector value live across a call is stored and reloaded around it
+        // (README "Built-in methods"). Batches of at most HBAO_BATCH: llvmpipe (Mesa 22.3) computed
+        // wrong horizons from an array of more than 32 fetches in this loop.
+        for (int j0 = 0; j0 < STEPS; j0 += HBAO_BATCH) {
+        float depth[HBAO_BATCH];
+#if !SNAP_TEXELS
+        bool inside[HBAO_BATCH];
+#endif
+        for (int i = 0; i < HBAO_BATCH; ++i) {
+            int j = min(j0 + i, STEPS - 1);
+#if SNAP_TEXELS
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
+#else
+            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y))));
+            inside[i] = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+#endif
+            depth[i] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
+        }
+        for (int i = 0; i < HBAO_BATCH && j0 + i < STEPS; ++i) {
+            int j = j0 + i;
             // Branch-light: every step is fetched and decided by masks and selects, so the loop has
             // no data-dependent exit (a uniform trip count is what a SIMD rasterizer such as
             // llvmpipe runs fastest). Samples that leave the screen end the march (nothing is
@@ -136,9 +141,9 @@ void main() {
             // samples on the exact line, depth from the texel they fall in: the mismatch that
             // snapping removes (the paper's argument for it)
             float t = float(j) + 0.5 + jitter.y;
-            marching = marching && inside[j];
+            marching = marching && inside[i];
 #endif
-            float zs = depth[j];
+            float zs = depth[i];
             float dz = z - zs;  // d.z
             float d_along = aob_march_along(frame, z, zs, t);
             float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
@@ -157,6 +162,7 @@ void main() {
             horizon_weight = rises ? hbao_falloff(r) : horizon_weight;
 #endif
             sin_horizon = rises ? s : sin_horizon;
+        }
         }
 #if ATTENUATION == ATTENUATION_HORIZON
         // the seed report's variant: W of the final horizon point only
