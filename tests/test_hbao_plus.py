@@ -18,6 +18,7 @@ HBAO_PLUS = discover(entry_points=False).get("hbao_plus")
 ORACLE_PARAMS = [
     {},
     {"deinterleave": False, "seed": 3, "directions": 5, "steps": 7},
+    {"directions": 3, "steps": 40},  # more than one batch of 32 fetches (hbao_plus.frag.glsl)
     {"bias": 0.0, "intensity": 1.0, "radius": 3.0, "max_radius_px": 20.0, "seed": 9},
 ]
 

@@ -9,6 +9,7 @@
 const float HBAOP_TWO_PI = 6.28318530717958647692;
 const float HBAOP_INV_R2 = 1.0 / (float(RADIUS) * float(RADIUS));
 // a sample along the normal at the pixel counts 1: the largest clamp(N.V - bias) is 1 - bias
+const int HBAOP_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (as hbao: llvmpipe erred past 32)
 const float HBAOP_SCALE = float(INTENSITY) / (float(DIRECTIONS * STEPS) * (1.0 - float(BIAS)));
 
 void main() {
@@ -36,23 +37,35 @@ void main() {
 #endif
     ivec2 size = ivec2(u_resolution);
     float occlusion = 0.0;
-    for (int k = 0; k < DIRECTIONS; ++k) {
+    // A do-while, not a for, and each batch's fetches before its arithmetic: on llvmpipe a rolled for
+    // loop runs its body once more with every lane off, and every vector value live across a texel
+    // fetch (a function call) is stored and reloaded around it (README "Built-in methods", as hbao).
+    int k = 0;
+    do {
         float theta = HBAOP_TWO_PI * (float(k) + h.x) / float(DIRECTIONS);
         vec2 dir = vec2(cos(theta), sin(theta));
         // the first sample at least 1 px out, so it is never the pixel's own texel
         float ray_px = 1.0 + h.y * step_px;
-        for (int j = 0; j < STEPS; ++j) {
-            ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * ray_px));
-            ray_px += step_px;
-            bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
-            float zs = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
-            vec3 v = zs * vec3(vec2(texel) * ray_per_px + ray_origin, -1.0) - p;
-            float vv = dot(v, v);
-            float a = clamp(dot(n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
-                * clamp(1.0 - vv * HBAOP_INV_R2, 0.0, 1.0);
-            // background (depth 0) and non-finite depth are open; a select, not a branch
-            occlusion += (inside && zs > 0.0 && !isinf(zs)) ? a : 0.0;
+        for (int j0 = 0; j0 < STEPS; j0 += HBAOP_BATCH) {
+            ivec2 texels[HBAOP_BATCH];
+            float depth[HBAOP_BATCH];
+            for (int i = 0; i < HBAOP_BATCH; ++i) {
+                texels[i] = ivec2(floor(gl_FragCoord.xy + dir * ray_px));
+                ray_px += step_px;
+                depth[i] = texelFetch(u_view_depth, clamp(texels[i], ivec2(0), size - 1), 0).r;
+            }
+            for (int i = 0; i < HBAOP_BATCH && j0 + i < STEPS; ++i) {
+                ivec2 texel = texels[i];
+                float zs = depth[i];
+                bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+                vec3 v = zs * vec3(vec2(texel) * ray_per_px + ray_origin, -1.0) - p;
+                float vv = dot(v, v);
+                float a = clamp(dot(n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
+                    * clamp(1.0 - vv * HBAOP_INV_R2, 0.0, 1.0);
+                // background (depth 0) and non-finite depth are open; a select, not a branch
+                occlusion += (inside && zs > 0.0 && !isinf(zs)) ? a : 0.0;
+            }
         }
-    }
+    } while (++k < DIRECTIONS);
     out_accessibility = clamp(1.0 - occlusion * HBAOP_SCALE, 0.0, 1.0);
 }
