@@ -9,6 +9,9 @@ STAMP := $(VENV)/.aobench-installed
 .PHONY: setup system chromium run test lint bench clean
 
 setup: system $(STAMP)
+	@# byte code written ahead: where PYTHONDONTWRITEBYTECODE is set (as on this project's machines)
+	@# every process would compile aobench's modules again, about 0.15 s of a cached rerun
+	@$(BIN)/python -m compileall -q aobench methods
 
 system:
 	@tools/install-system-packages.sh
