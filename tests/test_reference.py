@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import warnings
 
 import numpy as np
@@ -23,9 +24,10 @@ WEIGHTINGS = ("uniform", "cosine")
 FALLOFFS = ("none", "linear", "quadratic")
 
 
-def _z_checks(estimate, stderr, expected, label, spread=False):
+def _z_checks(estimate, stderr, expected, label, spread=False, bias=0.0):
     """The acceptance rule: >= 99% of pixels within 4 standard errors of the expected value, and the
-    mean error within 3 standard errors (of the mean) of zero. With ``spread``, the claimed standard
+    mean error within 3 standard errors (of the mean) of zero, or of ``bias``, a bound on the known
+    departures of the scene from its closed form (_dome_bias). With ``spread``, the claimed standard
     errors are also calibrated: the standard deviation of z = error / stderr lies in [0.85, 1.2] (1 for
     exact errors; sqrt(15/13) = 1.07 for a t distribution with the 15 degrees of freedom of 16 passes)."""
     err = estimate - expected
@@ -38,7 +40,7 @@ def _z_checks(estimate, stderr, expected, label, spread=False):
         f"z spread {z_sd:.3f}"
     )
     assert within >= 0.99, label
-    assert abs(err.mean()) <= 3 * se_mean, label
+    assert abs(err.mean()) <= 3 * se_mean + bias, label
     if spread:
         assert 0.85 <= z_sd <= 1.2, label
 
@@ -61,24 +63,52 @@ def test_open_plane_reads_exactly_one():
             assert np.all(r.accessibility == 1.0), (falloff, weighting)
 
 
+DOME = {"radius": 1.0, "sections": 1024, "rings": 256}  # the dome of dome_scene
+DOME_EYE, DOME_FOV = 0.5, 0.5  # its camera: height above the floor, field of view (degrees)
+
+
+def _dome_bias(result, definition: AODefinition, scale: float = 1.0) -> float:
+    """A bound on |mean A - closed form| from the dome's known geometric departures, each a shift of
+    the hit distance d: the AO ray's origin offset by its rule (estimator.ray_offset: OFFSET_POINT
+    times max|p|, the eye's height, plus OFFSET_EDGE times the floor triangles' 8 sqrt 2 diagonal;
+    the reference must not exceed it), the facets' sagitta (a cell's diagonal spans pi sqrt 2 / 1024
+    of arc), and a pixel's offset s from the centre (|mean d - r| <= s^2 / 2r, dome_scene); times the
+    largest slope of W (1/R linear, 2r/R^2 quadratic, 0 with no falloff or a dome beyond R)."""
+    from aobench.reference.estimator import OFFSET_EDGE, OFFSET_POINT
+
+    offset = (OFFSET_POINT * DOME_EYE * 1.0001 + OFFSET_EDGE * 8 * math.sqrt(2)) * scale
+    assert result.max_offset_over_r * definition.radius <= offset  # the rule, not a larger offset
+    r, big_r = DOME["radius"] * scale, definition.radius
+    if r >= big_r or definition.falloff == "none":
+        return 0.0
+    s_max = DOME_EYE * scale * math.tan(math.radians(DOME_FOV / 2)) * math.sqrt(2)
+    shift = offset + r * (1 - math.cos(math.pi * math.sqrt(2) / 1024)) + s_max**2 / (2 * r)
+    slope = 1 / big_r if definition.falloff == "linear" else 2 * (r + shift) / big_r**2
+    return shift * slope
+
+
 @pytest.fixture(scope="module")
 def dome_scene():
     """The floor under a finely tessellated dome of radius 1 (sagitta below 5e-6), seen from inside
-    looking straight down at its centre through a 2 degree field: every pixel is within 0.009 of the
-    centre, where the hit distance differs from r by O(s^2 / r) < 1e-4."""
+    looking straight down at its centre through a 0.5 degree field. At offset s from the centre the
+    hit distance along w is -p.w + sqrt((p.w)^2 + r^2 - s^2), whose mean over the hemisphere is
+    r - k s^2 / r to second order (k = 3/8 cosine-weighted, 1/3 uniform; p.w has mean 0 and mean
+    square s^2/4 or s^2/3): every pixel lies within 0.0031 of the centre, so linear falloff reads
+    at most 2e-6 below r / R, a third of the mean's standard error at the tests' target (a 2 degree
+    field put the mean 9.5e-6 below it, 1.6 standard errors, enough to fail the mean test by chance)."""
     return scene_from_dict(
         {
             "objects": [
                 {"shape": "plane", "size": [8, 8]},
-                {"shape": "dome", "radius": 1.0, "sections": 1024, "rings": 256},
+                {"shape": "dome", **DOME},
             ],
             "cameras": [
                 {
                     "name": "down",
-                    "eye": [0, 0.5, 0],
+                    "eye": [0, DOME_EYE, 0],
                     "target": [0, 0, 0],
                     "up": [0, 0, -1],
-                    "fov_y": 2,
+                    "fov_y": DOME_FOV,
                     "resolution": [16, 16],
                     "near": 0.01,
                     "far": 10,
@@ -101,9 +131,11 @@ def dome_scene():
 def test_floor_under_a_dome(dome_scene, falloff, radius, expected, weighting):
     """README "The AO definition and the ground truth": at the centre of the floor under a dome of radius r < R, every direction
     hits at distance r, so A = 1 - W(r), for either weighting."""
-    r = trace_reference(dome_scene, dome_scene.camera(), AODefinition(radius, falloff, weighting), target_stderr=0.001)
+    definition = AODefinition(radius, falloff, weighting)
+    r = trace_reference(dome_scene, dome_scene.camera(), definition, target_stderr=0.001)
     assert r.mask.all()
-    _z_checks(r.accessibility[r.mask], r.stderr[r.mask], expected, f"dome {falloff} R={radius} {weighting}")
+    label = f"dome {falloff} R={radius} {weighting} (bias bound {_dome_bias(r, definition):.1e})"
+    _z_checks(r.accessibility[r.mask], r.stderr[r.mask], expected, label, bias=_dome_bias(r, definition))
     # The geometric departures from the closed form (tessellation, ray offset, s^2) are smooth, the same
     # in every pixel, and tiny. Apart from them a pixel can lose a sample or two to Embree's ray-triangle
     # test, which is not watertight: about 1e-5 of the rays pass between the dome's triangles (measured,
@@ -655,9 +687,10 @@ def test_the_floor_under_a_dome_a_thousandth_the_size(dome_scene):
 
     s = 1e-3
     small = transformed(View("dome", dome_scene, dome_scene.camera()), scale=s)
-    r = trace_reference(small.scene, small.camera, AODefinition(2.0 * s, "linear", "uniform"), target_stderr=0.001)
+    definition = AODefinition(2.0 * s, "linear", "uniform")
+    r = trace_reference(small.scene, small.camera, definition, target_stderr=0.001)
     assert r.mask.all()
-    _z_checks(r.accessibility[r.mask], r.stderr[r.mask], 0.5, "dome x 1e-3")
+    _z_checks(r.accessibility[r.mask], r.stderr[r.mask], 0.5, "dome x 1e-3", bias=_dome_bias(r, definition, s))
     assert np.median(np.abs(r.accessibility - 0.5)) < 2e-4
 
 
