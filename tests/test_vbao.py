@@ -30,6 +30,7 @@ ORACLE_PARAMS = [
     {"jitter": "interleaved4x4", "seed": 11, "slices": 3, "steps": 5, "thickness": 0.1},
     {"jitter": "hash", "weighting": "uniform", "thickness": 100.0, "max_radius_px": 6.0},
     {"jitter": "interleaved4x4", "weighting": "cosine", "radius": 0.3, "slices": 1, "steps": 12, "thickness": 2.0},
+    {"jitter": "hash", "weighting": "cosine", "slices": 2, "steps": 40},  # more than one batch of 32 fetches
 ]
 # A sector is in or out by where its centre falls against an interval's end: a near tie (the end
 # within 1e-3 sector of a centre; Mesa's atan is within 3.4e-6 rad of NumPy's, 3.5e-5 sector) may be

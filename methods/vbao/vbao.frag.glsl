@@ -15,6 +15,9 @@ const float VBAO_SECTOR_ANGLE = AOB_PI / 32.0;
 // The constant thickness behind every sample (scene units), declared as a fraction of R so that it
 // scales with the scene.
 const float VBAO_THICKNESS = float(THICKNESS) * float(RADIUS);
+// cos and sin of one sector's angle and of two: the sector boundaries' cosines by rotation
+const vec2 VBAO_TURN = vec2(cos(VBAO_SECTOR_ANGLE), sin(VBAO_SECTOR_ANGLE));
+const vec2 VBAO_TURN2 = vec2(cos(2.0 * VBAO_SECTOR_ANGLE), sin(2.0 * VBAO_SECTOR_ANGLE));
 
 // The sectors whose centres lie in [lo, hi] (fractions of the half circle, in [0, 1]): a sector
 // is occluded when its central direction is, the midpoint rule of the visibility over it, so an
@@ -62,11 +65,21 @@ uint vbao_side(vec2 step_vec, float side, vec3 p, vec3 v, AobSlice s) {
 // The measure of the slice arc [0, theta] (either sign of theta) under the weighting: the solid
 // angle's |sin t| (uniform) or the projected solid angle's cos(t - gamma) |sin t| (cosine, GTAO's
 // inner integral), so each sector counts with its exact measure, not its share of the angle.
-float vbao_measure(float theta, float gamma) {
+// ``c`` is cos(theta) (uniform) or cos(2 theta - gamma) (cosine), which the caller steps by rotation.
+float vbao_measure(float theta, float gamma, float c) {
 #if WEIGHTING == WEIGHTING_UNIFORM
-    return sign(theta) * (1.0 - cos(theta));
+    return sign(theta) * (1.0 - c);
 #else
-    return sign(theta) * 0.25 * (-cos(2.0 * theta - gamma) + cos(gamma) + 2.0 * theta * sin(gamma));
+    return sign(theta) * 0.25 * (-c + cos(gamma) + 2.0 * theta * sin(gamma));
+#endif
+}
+
+// (cos, sin) of the angle vbao_measure takes the cosine of, at theta.
+vec2 vbao_measure_angle(float theta, float gamma) {
+#if WEIGHTING == WEIGHTING_UNIFORM
+    return vec2(cos(theta), sin(theta));
+#else
+    return vec2(cos(2.0 * theta - gamma), sin(2.0 * theta - gamma));
 #endif
 }
 
@@ -86,17 +99,30 @@ void main() {
     vec2 jitter = aob_jitter(px);
 
     float visibility = 0.0, hemisphere = 0.0;
-    for (int k = 0; k < SLICES; ++k) {
+    // A do-while, not a for: a rolled for loop on llvmpipe runs its body once more with every lane off
+    // (README "Built-in methods", as hbao).
+    int k = 0;
+    do {
         // slices cover half a turn: each one marches both ways
         float phi = AOB_PI * (float(k) + jitter.x) / float(SLICES);
         AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, n);
         uint occluded = vbao_side(s.step_vec, 1.0, p, v, s) | vbao_side(s.step_vec, -1.0, p, v, s);
         float start = s.gamma - AOB_HALF_PI;
-        float below = vbao_measure(start, s.gamma);
+        // the sector boundaries' cosines by rotation from the first (two trigonometric calls a slice,
+        // not one a sector; rounding grows by about an ulp a sector)
+#if WEIGHTING == WEIGHTING_UNIFORM
+        vec2 turn = VBAO_TURN;
+#else
+        vec2 turn = VBAO_TURN2;
+#endif
+        vec2 cs = vbao_measure_angle(start, s.gamma);
+        float first = vbao_measure(start, s.gamma, cs.x);
+        float below = first;
         float visible = 0.0;
         for (int b = 0; b < VBAO_SECTORS; ++b) {
-            float above = vbao_measure(start + float(b + 1) * VBAO_SECTOR_ANGLE, s.gamma);
-            if ((occluded & (1u << uint(b))) == 0u) visible += above - below;
+            cs = vec2(cs.x * turn.x - cs.y * turn.y, cs.y * turn.x + cs.x * turn.y);
+            float above = vbao_measure(start + float(b + 1) * VBAO_SECTOR_ANGLE, s.gamma, cs.x);
+            visible += (occluded & (1u << uint(b))) == 0u ? above - below : 0.0;
             below = above;
         }
 #if WEIGHTING == WEIGHTING_UNIFORM
@@ -105,9 +131,9 @@ void main() {
         hemisphere += 2.0;
 #else
         visibility += s.normal_length * visible;
-        hemisphere += s.normal_length * (below - vbao_measure(start, s.gamma));
+        hemisphere += s.normal_length * (below - first);
 #endif
-    }
+    } while (++k < SLICES);
     // Divided by the same slices' measure of the whole hemisphere, not by their number, as GTAO
     // does (methods/gtao/gtao.frag.glsl): snapped directions are not spread evenly.
     out_accessibility = hemisphere > 0.0 ? clamp(visibility / hemisphere, 0.0, 1.0) : 1.0;
