@@ -19,8 +19,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 import numpy as np
 
-from aobench.report.figures import PNG_COMPRESS_LEVEL
-from aobench.report.raster import FONT_PX, LINE_PX, text_size
+from aobench.report.raster import FONT_PX, LINE_PX, PNG_COMPRESS_LEVEL, text_size
 
 FONT_FAMILY = "DejaVu Sans, Bitstream Vera Sans, Verdana, sans-serif"  # the metrics text_size measures
 NOTE_PX = 12  # annotations beside points, smaller than labels

@@ -13,16 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from aobench.fileio import atomic_write
+from aobench.report.raster import PNG_COMPRESS_LEVEL
 
 FORMATS = ("png", "svg", "pdf")
 # Each figure in its own format alone by default: converting copies costs more than drawing.
 DEFAULT_FORMATS: tuple[str, ...] = ()
 PNG_DPI = 130
-
-# zlib level 1 for PNG: encoding at level 6 (PIL's default) took longer than drawing; the files are
-# somewhat larger, the pixels the same.
-PNG_COMPRESS_LEVEL = 1
-
 
 @dataclass(frozen=True)
 class SavedFigure:

@@ -13,6 +13,9 @@ import numpy as np
 
 FONT_PX = 14  # 8 pt at 130 dpi (aobench.report.figures.PNG_DPI), the smallest text of any figure
 LINE_PX = FONT_PX + 3
+# zlib level 1 for the PNGs of figures and of their cells: level 6 (PIL's default) took longer than
+# drawing; the files are somewhat larger, the pixels the same.
+PNG_COMPRESS_LEVEL = 1
 
 
 @functools.cache
