@@ -11,6 +11,7 @@ run's stored output and its stored score both read back intact. The runner never
 
 from __future__ import annotations
 
+import collections
 import fcntl
 import functools
 import json
@@ -370,10 +371,10 @@ def run(
 
 def _write_report(run_dir: Path, progress: bool) -> None:
     from aobench.report import report_run
+    from aobench.report.cli import print_progress
 
-    say = (lambda message: print(f"aobench report: {message}", file=sys.stderr, flush=True)) if progress else None
     try:
-        report_run(run_dir, progress=say)
+        report_run(run_dir, progress=print_progress if progress else None)
     except UserError as exc:  # the run itself succeeded; say why there is no report
         print(f"aobench: warning: no report: {exc}", file=sys.stderr)
 
@@ -529,10 +530,8 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
         from aobench.experiment.paths import path_summaries
 
         write_paths(run_dir, path_summaries(plan, rows))
-    status_counts: dict[str, int] = {}
-    for row in rows:  # the rows as results.parquet holds them
-        status_counts[row["status"]] = status_counts.get(row["status"], 0) + 1
-    failures = len(rows) - status_counts.get("ok", 0)
+    status_counts = collections.Counter(row["status"] for row in rows)  # the rows as results.parquet holds them
+    failures = len(rows) - status_counts["ok"]
     manifest.update(
         {
             "status": status,
@@ -541,7 +540,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
             "task_time_s": done.task_seconds,
             "rows": len(rows),
             "failures": failures,
-            "status_counts": dict(sorted(status_counts.items(), key=lambda item: -item[1])),
+            "status_counts": dict(status_counts.most_common()),
             "reference_failures": {
                 f"{ref.view.folder}/{_reference_name(ref, plan)}": reference_errors[ref.key]
                 for ref in plan.references

@@ -61,8 +61,13 @@ class ArtifactStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
 
+    def _stem(self, kind: str, key: str) -> str:
+        """An entry's files less their suffix, as a string (a cached rerun reads hundreds of entries,
+        and pathlib's objects cost more than the reads): ``<root>/<kind>/<key[:2]>/<key>``."""
+        return os.path.join(self.root, kind, key[:2], key)
+
     def _base(self, kind: str, key: str) -> Path:
-        return self.root / kind / key[:2] / key
+        return Path(self._stem(kind, key))
 
     def has(self, kind: str, key: str) -> bool:
         """Whether an entry looks present (its JSON exists); cheap, unchecked: for plan counts."""
@@ -95,8 +100,7 @@ class ArtifactStore:
         ``fresh_after`` (a ``--force`` run recomputes what earlier runs stored). ``decode=False``:
         the bytes checked against their checksums but the arrays left undecoded (``arrays`` empty),
         for a caller that only copies them."""
-        # paths as strings: a cached rerun reads hundreds of entries, and pathlib's objects cost more than the reads
-        base = os.path.join(self.root, kind, key[:2], key)
+        base = self._stem(kind, key)
         try:
             text = _read(base + ".json")
         except FileNotFoundError:

@@ -180,11 +180,8 @@ class Axes:
         self.x, self.y = Scale(), Scale()
         self.items: list = []  # (kind, args) drawn once the scales are fitted
         self.xlabel = self.ylabel = ""
-        self.title: list[str] = []
-        self.grid = True
         self.rotate_xticks = False
         self.legend_entries: list[LegendEntry] = []
-        self.include_y: tuple[float, ...] = ()
 
     def set_xscale(self, log: bool, base: float = 10) -> None:
         self.x.log, self.x.base = log, base
@@ -231,7 +228,6 @@ class Axes:
 
     def bars(self, x, heights, width: float, colour: str, label: str | None = None) -> None:
         self._add("bars", x, heights, width=width, colour=colour)
-        self.include_y = (0.0,)
         if label:
             self.legend_entries.append(LegendEntry(label, colour, patch=True))
 
@@ -246,9 +242,10 @@ class Axes:
                 xs += [x - kw["width"] / 2, x + kw["width"] / 2]
             xs.append(x)
             ys.append(y)
+        bars = any(kind == "bars" for kind, *_ in self.items)  # their scale reaches down to 0
         self.x.fit(np.concatenate([np.ravel(a) for a in xs]) if xs else np.array([]))
-        self.y.fit(np.concatenate([np.ravel(a) for a in ys]) if ys else np.array([]), include=self.include_y)
-        if self.include_y == (0.0,) and not self.y.log and self.y.lo < 0 <= min(np.nanmin(np.ravel(y)) for y in ys):
+        self.y.fit(np.concatenate([np.ravel(a) for a in ys]) if ys else np.array([]), include=(0.0,) if bars else ())
+        if bars and not self.y.log and self.y.lo < 0 <= min(np.nanmin(np.ravel(y)) for y in ys):
             self.y.lo = 0.0  # bars stand on the panel's floor
             self.y.ticks = linear_ticks(self.y.lo, self.y.hi)
 
@@ -278,11 +275,10 @@ class Axes:
         ticks_y = [(float(self.py(t)), s) for t, s in zip(self.y.ticks, self.y.tick_labels(), strict=True)]
         ticks_x = [(p, s) for p, s in ticks_x if bx - 0.5 <= p <= bx + bw + 0.5]
         ticks_y = [(p, s) for p, s in ticks_y if by - 0.5 <= p <= by + bh + 0.5]
-        if self.grid:
-            path = "".join(f"M{_n(p)} {_n(by)}V{_n(by + bh)}" for p, _ in ticks_x if self.x.labels is None)
-            path += "".join(f"M{_n(bx)} {_n(p)}H{_n(bx + bw)}" for p, _ in ticks_y)
-            if path:
-                out.append(f'<path d="{path}" stroke="{GRID}" stroke-width="1" fill="none"/>')
+        grid = "".join(f"M{_n(p)} {_n(by)}V{_n(by + bh)}" for p, _ in ticks_x if self.x.labels is None)
+        grid += "".join(f"M{_n(bx)} {_n(p)}H{_n(bx + bw)}" for p, _ in ticks_y)
+        if grid:
+            out.append(f'<path d="{grid}" stroke="{GRID}" stroke-width="1" fill="none"/>')
         out.append(f'<g clip-path="url(#{clip_id})">')
         for kind, x, y, kw in self.items:
             out.append(self._item_svg(kind, x, y, kw))
@@ -303,7 +299,6 @@ class Axes:
         if self.ylabel:
             left = max((text_width(s) for _, s in ticks_y), default=0) + 14
             out.append(text_svg(bx - left, by + bh / 2, self.ylabel, "middle", rotate=-90))
-        out += [lines_svg(bx + bw / 2, by - 4 - LINE_PX * len(self.title), self.title)] if self.title else []
         return "".join(out)
 
     def xtick_depth(self) -> float:
@@ -314,18 +309,14 @@ class Axes:
 
     def _item_svg(self, kind: str, x, y, kw) -> str:
         colour = kw["colour"]
-        if kind == "vline":
-            _, by, _, bh = self.box
-            if not (np.isfinite(x[0]) and (x[0] > 0 or not self.x.log)):
+        if kind in ("vline", "hline"):  # a rule across the whole panel
+            bx, by, bw, bh = self.box
+            vertical = kind == "vline"
+            if not self._ok(x if vertical else np.ones(1), np.ones(1) if vertical else y).all():
                 return ""
-            px = _n(float(self.px(x[0])))
-            return f'<path d="M{px} {_n(by)}V{_n(by + bh)}" stroke="{colour}" stroke-width="{_n(kw["width"])}"{_dash(kw["dash"])} fill="none"/>'
-        if kind == "hline":
-            bx, _, bw, _ = self.box
-            if not (np.isfinite(y[0]) and (y[0] > 0 or not self.y.log)):
-                return ""
-            py = _n(float(self.py(y[0])))
-            return f'<path d="M{_n(bx)} {py}H{_n(bx + bw)}" stroke="{colour}" stroke-width="{_n(kw["width"])}"{_dash(kw["dash"])} fill="none"/>'
+            d = (f"M{_n(float(self.px(x[0])))} {_n(by)}V{_n(by + bh)}" if vertical
+                 else f"M{_n(bx)} {_n(float(self.py(y[0])))}H{_n(bx + bw)}")  # fmt: skip
+            return f'<path d="{d}" stroke="{colour}" stroke-width="{_n(kw["width"])}"{_dash(kw["dash"])} fill="none"/>'
         if kind == "band":
             ok = self._ok(x, y) & self._ok(x, kw["high"])
             if ok.sum() < 2:

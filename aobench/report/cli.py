@@ -55,11 +55,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def print_progress(message: str) -> None:
+    """One of the report's steps, on stderr."""
+    print(f"aobench report: {message}", file=sys.stderr, flush=True)
+
+
 def terminal_progress():
-    """A printer of the report's steps on stderr when it is a terminal (a log or a pipe gets none)."""
-    if not sys.stderr.isatty():
-        return None
-    return lambda message: print(f"aobench report: {message}", file=sys.stderr, flush=True)
+    """print_progress when stderr is a terminal (a log or a pipe gets none)."""
+    return print_progress if sys.stderr.isatty() else None
 
 
 def cmd_report(args: argparse.Namespace) -> int:
