@@ -639,8 +639,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_check_method)
 
-    from aobench.definition import FALLOFFS, WEIGHTINGS
-    from aobench.reference.integrator import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR
+    from aobench.definition import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR, FALLOFFS, WEIGHTINGS
 
     p = sub.add_parser("reference", help="path-trace the ground-truth accessibility of a scene (Mitsuba 3)")
     p.add_argument("scene", type=Path, help="a scene file, or a shipped scene's name")

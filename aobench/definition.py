@@ -11,12 +11,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where it is used: the command line's parser reads the names below
+    import numpy as np
 
 FALLOFFS = ("none", "linear", "quadratic")
 WEIGHTINGS = ("uniform", "cosine")
+
+# The path-traced reference's default stopping rule (README "The AO definition and the ground truth"):
+# a mean standard error over hit pixels of at most 0.002, or 16384 samples per pixel.
+DEFAULT_TARGET_STDERR = 0.002
+DEFAULT_MAX_SPP = 16384
 
 Falloff = Literal["none", "linear", "quadratic"]
 Weighting = Literal["uniform", "cosine"]
@@ -38,6 +44,8 @@ class AODefinition:
 
     def falloff_weight(self, distance: np.ndarray | float) -> np.ndarray:
         """W(d): none 1; linear max(0, 1 - d/R) (the paper's); quadratic max(0, 1 - d^2/R^2) (HBAO+)."""
+        import numpy as np
+
         d = np.asarray(distance, dtype=np.float64) / self.radius
         inside = d < 1.0
         if self.falloff == "none":

@@ -9,7 +9,6 @@ each time instead of as unexplained drift.
 
 from __future__ import annotations
 
-import os
 import statistics
 import time
 from collections.abc import Callable
@@ -73,14 +72,6 @@ def timing_stats(times_ms: list[float]) -> dict[str, float | int]:
         "time_ms_ci_high": hi,
         "repeats": len(times_ms),
     }
-
-
-def load_average() -> float:
-    """The 1-minute load average (NaN where the system has none)."""
-    try:
-        return os.getloadavg()[0]
-    except OSError:
-        return float("nan")
 
 
 # A fixed amount of per-pixel arithmetic at a fixed resolution: on llvmpipe it runs on the CPU

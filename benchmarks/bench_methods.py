@@ -82,7 +82,8 @@ def time_pairs(method, floor, frame, params, pairs: int, clock=time.perf_counter
     """``method`` and its ``floor`` at ``params``, timed back to back ``pairs`` times (the order
     alternating), first calls discarded: each pass's times, the per-pair ratios' median with its 95%
     bootstrap interval, the ratio of the minima, and the load average before and after."""
-    from aobench.timing import load_average, median_ci
+    from aobench.provenance import load_average
+    from aobench.timing import median_ci
 
     load_before = load_average()
     passes = [m.prepare(frame, m.resolve(params, frame.definition)) for m in (method, floor)]

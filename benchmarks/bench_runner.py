@@ -4,9 +4,12 @@
    folder, so nothing is cached; the whole `aobench run` process) divided by the sum of the task
    times the worker measured (G-buffers, references, method runs with their warm-ups and repeats,
    scoring). Target at most 1.15.
-2. A fully cached rerun (the same command on the same output folder: every entry read from the
-   store, checked and copied into a new run folder) as a fraction of the cold run's wall time, over
-   `--rounds` reruns (median and minimum). Target at most 1%.
+2. A fully cached rerun (the same command on the same output folder) as a fraction of the cold
+   run's wall time, over `--rounds` reruns (median and minimum). Target at most 1%. Two kinds,
+   interleaved: replayed (the default: the run's replay record checked and its entries copied,
+   README "A cached rerun is replayed") and planned (the record removed before each rerun, so the
+   experiment is planned and every entry read from the store, checked and copied; the rerun writes
+   the record again). Each rerun's manifest is checked to say which it was.
 Every run is `aobench run EXPERIMENT --out DIR --no-report --quiet` as a whole process (imports
 included; README, "Set-up: two commands"), timed by its wall clock and by its CPU time (user + sys,
 less sensitive to other load on the machine); the 1-minute load average is printed before and after
@@ -31,6 +34,7 @@ import argparse
 import json
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -47,9 +51,14 @@ def load() -> str:
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def timed_run(experiment: Path, out: Path, source: Path | None, env: dict[str, str]) -> tuple[float, float]:
+def timed_run(
+    experiment: Path, out: Path, source: Path | None, env: dict[str, str], planned: bool = False
+) -> tuple[float, float]:
     """(wall s, CPU s) of one `aobench run` process and its workers; ``source``: a folder holding
-    another `aobench` package to run instead of this checkout's."""
+    another `aobench` package to run instead of this checkout's; ``planned``: the replay record
+    removed first (untimed), so a cached rerun is planned."""
+    if planned:
+        shutil.rmtree(out / ".store" / "replay", ignore_errors=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     env = {**env, "PYTHONPATH": str(source)} if source is not None else env
     t0 = time.perf_counter()
@@ -112,10 +121,16 @@ def main() -> int:
             for label, source in sources.items():
                 timed_run(experiment, outs[label], source, env)
         print(f"cached reruns, before: {load()}")
-        reruns: dict[tuple[str, str], list[tuple[float, float]]] = {(s, e): [] for s in sources for e in envs}
+        modes = {"this code": ("replayed", "planned"), "baseline": ("planned",)}  # the baseline may not replay
+        reruns: dict[tuple[str, str, str], list[tuple[float, float]]] = {
+            (s, e, m): [] for s in sources for e in envs for m in modes[s]
+        }
+        as_said: dict[tuple[str, str, str], bool] = dict.fromkeys(reruns, True)
         for _ in range(args.rounds):
-            for (label, kind), times in reruns.items():
-                times.append(timed_run(experiment, outs[label], sources[label], envs[kind]))
+            for (label, kind, mode), times in reruns.items():
+                times.append(timed_run(experiment, outs[label], sources[label], envs[kind], mode == "planned"))
+                replayed = json.loads((latest_run(outs[label]) / "manifest.json").read_text()).get("replayed", False)
+                as_said[(label, kind, mode)] &= replayed == (mode == "replayed") or label == "baseline"
         print(f"cached reruns, after:  {load()}")
         hits = {label: all_cached(outs[label]) for label in sources}
         report = None
@@ -134,15 +149,19 @@ def main() -> int:
         f"cold run: {cold:.2f} s wall, CPU {cold_cpu:.2f} s (whole process); worker task time {tasks:.2f} s; "
         f"overhead {cold / tasks:.3f}x (target <= 1.15)"
     )
-    for (label, kind), times in reruns.items():
+    for (label, kind, mode), times in reruns.items():
         print(
-            f"cached rerun, {label}, {kind}: wall median {median(times):.2f} s (min {min(w for w, _ in times):.2f}), "
-            f"CPU median {median(times, 1):.2f} s; {100 * median(times) / cold:.2f}% of the cold run by the median "
-            f"(target <= 1%); every row from the store: {hits[label]}"
+            f"cached rerun, {label}, {kind}, {mode}: wall median {median(times):.3f} s "
+            f"(min {min(w for w, _ in times):.3f}), CPU median {median(times, 1):.3f} s; "
+            f"{100 * median(times) / cold:.2f}% of the cold run by the median (target <= 1%); every row from "
+            f"the store: {hits[label]}; every manifest says {mode}: {as_said[(label, kind, mode)]}"
         )
+    for kind in envs:
+        replayed, planned = reruns[("this code", kind, "replayed")], reruns[("this code", kind, "planned")]
+        print(f"planned / replayed, {kind}: wall {median(planned) / median(replayed):.2f}x")
     if "baseline" in sources:
         for kind in envs:
-            this, base = reruns[("this code", kind)], reruns[("baseline", kind)]
+            this, base = reruns[("this code", kind, "replayed")], reruns[("baseline", kind, "planned")]
             print(
                 f"baseline / this code, cached rerun, {kind}: wall {median(base) / median(this):.2f}x, "
                 f"CPU {median(base, 1) / median(this, 1):.2f}x"

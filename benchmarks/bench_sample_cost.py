@@ -135,9 +135,10 @@ def main() -> int:
     from aobench.definition import AODefinition
     from aobench.methods import discover
     from aobench.methods.api import make_frame
+    from aobench.provenance import load_average
     from aobench.runtime import create_gl_context, gl_renderer
     from aobench.scene import load_scene
-    from aobench.timing import load_average, median_ci
+    from aobench.timing import median_ci
 
     width, height = (int(v) for v in args.resolution.lower().split("x"))
     ctx = create_gl_context()

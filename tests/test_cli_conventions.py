@@ -126,7 +126,7 @@ def test_every_console_honours_no_color(monkeypatch, capsys, no_color):
     """FORCE_COLOR makes rich colour a pipe; NO_COLOR (no-color.org) takes the colour away again, from the
     tables on stdout (cli._console) and from the progress bar on stderr (the runner's) alike."""
     from aobench.cli import _console
-    from aobench.experiment.runner import _Progress
+    from aobench.experiment.progress import Progress
 
     monkeypatch.setenv("FORCE_COLOR", "1")
     monkeypatch.setenv("TERM", "xterm-256color")
@@ -135,7 +135,7 @@ def test_every_console_honours_no_color(monkeypatch, capsys, no_color):
     else:
         monkeypatch.delenv("NO_COLOR", raising=False)
     _console().print("[red]failed[/red] [bold]row[/bold]")
-    bar = _Progress(2, enabled=True)
+    bar = Progress(2, enabled=True)
     bar.advance(1)
     bar.close()
     out, err = capsys.readouterr()

@@ -391,6 +391,19 @@ register_method(SlowHBAO)
 '''
 
 
+def test_a_temporal_experiment_files_plan_names_the_file(tmp_path):
+    """The plan of an experiment file names that file (the manifest's experiment_file, the replay
+    record's key) also when a temporal pass chains a path's frames: the chain's loop once reused the
+    name and left a frame chain's tuple there."""
+    from aobench.experiment import make_plan
+
+    path = tmp_path / "exp.yaml"
+    methods = [{"name": "hbao", "params": {"directions": 2, "steps": 2}, "post": TEMPORAL}]
+    path.write_text(yaml.safe_dump(_experiment(_path_scene(tmp_path), tmp_path / "out", methods, cameras=("turn",))))
+    plan = make_plan(path)
+    assert plan.path == path and any(job.history for job in plan.runs)
+
+
 def test_a_run_killed_mid_path_resumes_from_the_last_stored_frame(tmp_path):
     """kill -9 of the runner and its worker once two frames of a temporal pipeline are in rows.jsonl
     (as tests/test_store_faults.py kills a run), then a plain rerun: the frames the killed run finished

@@ -388,8 +388,8 @@ def _make_plan(source, out, renderer_of, methods) -> Plan:
                         and view.camera.path is not None
                     ):
                         # frames in order: each frame's key holds the one before, so it covers every earlier frame
-                        path = (view.scene.content_hash, view.camera.path, view.camera.resolution)
-                        chain = content_key("chain", path, method_part, post_part, definition.as_dict())
+                        camera_path = (view.scene.content_hash, view.camera.path, view.camera.resolution)
+                        chain = content_key("chain", camera_path, method_part, post_part, definition.as_dict())
                         previous = chains.get(chain)
                     history_part = [{"history": previous.key}] if previous else []
                     key = content_key("run", *method_part, *common, *([post_part] if post_part else []), *history_part)

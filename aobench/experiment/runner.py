@@ -12,10 +12,7 @@ run's stored output and its stored score both read back intact. The runner never
 from __future__ import annotations
 
 import collections
-import fcntl
-import functools
 import json
-import os
 import signal
 import sys
 import threading
@@ -27,10 +24,14 @@ from typing import Any
 
 from aobench import __version__
 from aobench.errors import UserError
+from aobench.experiment import replay
+from aobench.experiment.output_folder import new_run_folder, output_lock, run_identity
 from aobench.experiment.plan import MethodJob, Plan, ReferenceJob, make_plan
+from aobench.experiment.progress import Progress as _Progress
+from aobench.experiment.result import RunResult
 from aobench.experiment.task import ReferenceTask, RunOutcome, RunTask, ViewSpec
 from aobench.fileio import atomic_write
-from aobench.provenance import git_commit
+from aobench.provenance import load_average
 from aobench.results import (
     RowLog,
     contained,
@@ -41,35 +42,9 @@ from aobench.results import (
     write_results,
 )
 from aobench.results.contract import params_json
-from aobench.timing import load_average
 
 EXIT_FAILED_ROWS = 3  # `aobench run` completed, but some rows failed (README, "Exit codes")
 EXIT_INTERRUPTED = 130
-
-
-class RunResult:
-    """A finished run: its run folder, how many rows it has and how many failed, and its results
-    table (pandas, one row per method run); unpacks as ``(table, run_dir)``. The table is read from
-    the run folder's results.parquet when first asked for, so a caller that needs only the folder and
-    the counts (``aobench run --quiet``) never imports pandas (README, "Set-up: two commands")."""
-
-    def __init__(self, run_dir: Path | None, rows: int = 0, failures: int = 0) -> None:
-        self.run_dir = run_dir
-        self.rows = rows
-        self.failures = failures
-
-    @functools.cached_property
-    def table(self):
-        if self.run_dir is None:  # a dry run renders nothing
-            import pandas as pd
-
-            return pd.DataFrame()
-        from aobench.results.folder import read_manifest, read_results
-
-        return read_results(self.run_dir, tuple(read_manifest(self.run_dir)["metrics"]))[0]
-
-    def __iter__(self):
-        return iter((self.table, self.run_dir))
 
 
 class RunInterrupted(UserError):
@@ -206,12 +181,17 @@ class _Images:
     """The run folder's copies of store entries, under ``images/`` (README, "The run folder"). Each
     folder is checked to lie inside the run folder once, not each file: resolving every path was a
     tenth of a cached rerun, and a file name is one component that atomic_write replaces (never
-    writing through a link there)."""
+    writing through a link there). ``copies`` lists every file copied as (kind, key, suffix, the run
+    folder's path); with no ``run_dir`` nothing is written and ``copies`` is what would be (a replay
+    record's, aobench/experiment/replay.py), and ``encoded`` says whether a preview had to be encoded
+    from an entry's arrays rather than copied."""
 
-    def __init__(self, plan: Plan, run_dir: Path) -> None:
+    def __init__(self, plan: Plan, run_dir: Path | None) -> None:
         self.plan = plan
         self.run_dir = run_dir
         self.folders: dict[Path, Path] = {}
+        self.copies: list[tuple[str, str, str, str]] = []
+        self.encoded = False
 
     def copy(self, kind: str, key: str, stem: Path, entry=None) -> str | None:
         """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
@@ -226,17 +206,24 @@ class _Images:
         if entry is None or entry.npz is None:
             return None
         name = stem.parent / f"{stem.name}.npz"  # not with_suffix: a radius such as 0.5 has a dot
+        png = stem.parent / f"{stem.name}.png"
+        self.copies.append((kind, key, ".npz", name.as_posix()))
+        if entry.preview is not None:
+            self.copies.append((kind, key, ".png", png.as_posix()))
+        elif kind != "score":
+            self.encoded = True
+        if self.run_dir is None:
+            return name.as_posix()
         if stem.parent not in self.folders:
             self.folders[stem.parent] = contained(self.run_dir, self.run_dir / stem.parent)
         folder = self.folders[stem.parent]
         atomic_write(folder / name.name, lambda fh: fh.write(entry.npz))
-        png = folder / f"{stem.name}.png"
         if entry.preview is not None:  # the store's checked preview: bytes copied, not encoded again
-            atomic_write(png, lambda fh: fh.write(entry.preview))
+            atomic_write(folder / png.name, lambda fh: fh.write(entry.preview))
         elif kind != "score":  # an image stored before previews were: encoded from its arrays
             decoded = store.get(kind, key)
             if decoded is not None and "accessibility" in decoded.arrays:
-                write_accessibility(png, decoded.arrays["accessibility"], {})
+                write_accessibility(folder / png.name, decoded.arrays["accessibility"], {})
         return name.as_posix()
 
     def run(self, job: MethodJob, stored=None) -> str | None:
@@ -249,6 +236,16 @@ class _Images:
             self.copy("score", job.score_key, Path(flip_map_file(name)).with_suffix(""), score)
         return name
 
+    def views(self, reference_errors: dict[str, str]) -> None:
+        """Copy each view's references and height-field references (those that did not fail)."""
+        plan = self.plan
+        for job in {j.heightfield["key"]: j for j in plan.runs if j.heightfield}.values():  # per view and definition
+            name = _definition_name("heightfield", job.definition, plan)
+            self.copy("heightfield", job.heightfield["key"], Path("images") / job.view.folder / name)
+        for ref in plan.references:
+            if ref.key not in reference_errors:
+                self.copy("reference", ref.key, Path("images") / ref.view.folder / _reference_name(ref, plan))
+
 
 def _reference_name(ref: ReferenceJob, plan: Plan) -> str:
     return _definition_name("reference", ref.definition, plan)
@@ -259,36 +256,6 @@ def _definition_name(kind: str, d, plan: Plan) -> str:
     primary definition, ``<kind>-r<radius>-<falloff>-<weighting>`` for another one (swept, or one a
     method estimates)."""
     return kind if d == plan.definition else f"{kind}-r{d.radius:g}-{d.falloff}-{d.weighting}"
-
-
-# ---------------------------------------------------------------- the output folder's lock
-
-
-@contextmanager
-def output_lock(output: Path):
-    """One run at a time per output folder: two runs sharing a machine time each other, and
-    share one store. A second run is refused (README, "Execution"); the lock dies with its
-    process (kill -9 included), so a killed run never blocks the next."""
-    output.mkdir(parents=True, exist_ok=True)
-    path = output / ".lock"
-    fh = open(path, "a+")
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.seek(0)
-            holder = fh.read().strip() or "unknown"
-            raise UserError(
-                f"{output} is in use by another aobench run ({holder}); wait for it to finish or give "
-                "another --out (two runs on one machine would time each other)"
-            ) from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} since {datetime.now(timezone.utc).isoformat(timespec='seconds')}")
-        fh.flush()
-        yield
-    finally:
-        fh.close()
 
 
 @contextmanager
@@ -362,8 +329,11 @@ def run(
         raise UserError(f"{label}: output: cannot write to {plan.output} ({exc.strerror or exc})") from None
     if progress is None:
         progress = sys.stderr.isatty()
+    fingerprint = (
+        None if isinstance(source, dict) else replay.fingerprint(plan, replay.replay_invocation(source, out, executor))
+    )
     with output_lock(plan.output), _stop_on_sigterm():
-        result = _run(plan, force, progress, executor, address)
+        result = _run(plan, force, progress, executor, address, fingerprint)
     if report:
         _write_report(result.run_dir, progress)
     return result
@@ -401,6 +371,7 @@ def execute(
     run_dir: Path | None = None,
     on_row=None,
     bar: _Progress | None = None,
+    images: _Images | None = None,
 ) -> Execution:
     """Run ``references``, then ``runs`` (jobs of ``plan``) through the executor ``pool`` into the plan's
     store, one row per run: what the store holds intact is read back unless ``fresh_after`` is set
@@ -408,7 +379,8 @@ def execute(
     after the frames they read (``_waves``). ``aobench run`` and ``aobench tune`` both run their jobs here
     (README, "Tuning": a trial is a run). ``run_dir``: copy each run's output there (the row's ``image``);
     ``on_row``: called with each row as it is made (the run folder's ``rows.jsonl``); ``done``: the
-    Execution to fill, for a caller that keeps what finished when it is stopped."""
+    Execution to fill, for a caller that keeps what finished when it is stopped; ``images``: the
+    _Images that copies (or, with no run folder, lists) each run's output, instead of one for ``run_dir``."""
     done = done if done is not None else Execution()
     bar = bar or _Progress(0, enabled=False)
     force = fresh_after is not None
@@ -418,7 +390,8 @@ def execute(
         if on_row is not None:
             on_row(row)
 
-    images = _Images(plan, run_dir) if run_dir is not None else None
+    if images is None and run_dir is not None:
+        images = _Images(plan, run_dir)
 
     def image(job: MethodJob, stored=None) -> str | None:
         return images.run(job, stored) if images is not None else None
@@ -460,30 +433,14 @@ def execute(
     return done
 
 
-def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address: str | None) -> RunResult:
-    run_id = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
-    run_dir = contained(plan.output, plan.output / plan.name / run_id)
-    (run_dir / "images").mkdir(parents=True, exist_ok=True)
+def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address: str | None, fingerprint) -> RunResult:
+    """Execute ``plan`` into a new run folder; ``fingerprint``: what the plan's replay record checks
+    (aobench/experiment/replay.py), None for a plan that is not replayed."""
+    run_id, run_dir = new_run_folder(plan.output, plan.name)
     fresh_after = time.time() if force else None
-    manifest = {
-        "experiment": plan.name,
-        "run_id": run_id,
-        "status": "running",
-        "created": datetime.now(timezone.utc).isoformat(),
-        "aobench_version": __version__,
-        "git_commit": git_commit(),
-        **plan.environment,
-        "experiment_file": str(plan.path) if plan.path else None,
-        "experiment_spec": plan.spec.model_dump(),
-        "metrics": list(plan.metrics),
-        "definitions": [d.as_dict() for d in plan.definitions],  # the first is the primary one
-        "views": [v.record() for v in plan.views],
-        "methods": plan.methods,
-        "counts": {k: list(v) for k, v in plan.counts().items()},
-        "executor": executor or plan.spec.executor,
-        "force": force,
-        "load_avg_before": load_average(),
-    }
+    executor_name = executor or plan.spec.executor
+    manifest = _manifest_start(plan, executor_name, force)
+    manifest.update(run_identity(run_id))
     write_manifest(run_dir, manifest)
     log = RowLog(run_dir)
     done = Execution()  # filled as tasks finish, so an interrupted run keeps what finished
@@ -496,13 +453,8 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
     pool = None
     status, fault = "complete", None
     try:
-        pool = make_executor(
-            executor or plan.spec.executor,
-            str(store.root),
-            [str(p) for p in plan.plugin_paths],
-            address,
-            plan.spec.timing.shared_host,
-        )
+        pool = make_executor(executor_name, str(store.root), [str(p) for p in plan.plugin_paths], address,
+                             plan.spec.timing.shared_host)  # fmt: skip
         if getattr(pool, "cluster", None) is not None:  # the Ray cluster's nodes (README, "Ray")
             manifest["cluster"] = pool.cluster
             write_manifest(run_dir, manifest)
@@ -518,45 +470,96 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
         bar.close()
         log.close()
     rows.sort(key=lambda row: order[row["task_key"]])  # plan order, whatever order tasks finished in
-    images = _Images(plan, run_dir)
-    for job in {j.heightfield["key"]: j for j in plan.runs if j.heightfield}.values():  # per view and definition
-        name = _definition_name("heightfield", job.definition, plan)
-        images.copy("heightfield", job.heightfield["key"], Path("images") / job.view.folder / name)
-    for ref in plan.references:
-        if ref.key not in reference_errors:
-            images.copy("reference", ref.key, Path("images") / ref.view.folder / _reference_name(ref, plan))
+    _Images(plan, run_dir).views(reference_errors)
     write_results(run_dir, rows, plan.metrics)
     if status == "complete":  # flicker and the rest need a path's frames in order (aobench/experiment/paths.py)
         from aobench.experiment.paths import path_summaries
 
         write_paths(run_dir, path_summaries(plan, rows))
-    status_counts = collections.Counter(row["status"] for row in rows)  # the rows as results.parquet holds them
-    failures = len(rows) - status_counts["ok"]
-    manifest.update(
-        {
-            "status": status,
-            "finished": datetime.now(timezone.utc).isoformat(),
-            "wall_time_s": time.perf_counter() - t_start,
-            "task_time_s": done.task_seconds,
-            "rows": len(rows),
-            "failures": failures,
-            "status_counts": dict(status_counts.most_common()),
-            "reference_failures": {
-                f"{ref.view.folder}/{_reference_name(ref, plan)}": reference_errors[ref.key]
-                for ref in plan.references
-                if ref.key in reference_errors
-            },
-            "error": str(fault) if fault else None,
-            "load_avg_after": load_average(),
-            "calibration": calibration_summary(rows),
-        }
-    )
+    manifest.update(_manifest_end(plan, rows, status, done, fault))
+    manifest.update({"wall_time_s": time.perf_counter() - t_start, "load_avg_after": load_average()})
     write_manifest(run_dir, manifest)
     if fault is not None:
         raise fault
     if status == "interrupted":
         raise RunInterrupted(f"interrupted: {len(rows)} of {len(plan.runs)} rows finished and are kept in {run_dir}")
-    return RunResult(run_dir, len(rows), failures)
+    if status == "complete" and manifest["failures"] == 0 and executor_name == "local" and fingerprint is not None:
+        _record_replay(plan, fingerprint)
+    return RunResult(run_dir, len(rows), manifest["failures"])
+
+
+def _manifest_start(plan: Plan, executor_name: str, force: bool) -> dict[str, Any]:
+    """The manifest's fields known before anything runs, but for the run's identity (_run_identity)."""
+    return {
+        "experiment": plan.name,
+        "status": "running",
+        "aobench_version": __version__,
+        **plan.environment,
+        "experiment_file": str(plan.path) if plan.path else None,
+        "experiment_spec": plan.spec.model_dump(),
+        "metrics": list(plan.metrics),
+        "definitions": [d.as_dict() for d in plan.definitions],  # the first is the primary one
+        "views": [v.record() for v in plan.views],
+        "methods": plan.methods,
+        "counts": {k: list(v) for k, v in plan.counts().items()},
+        "executor": executor_name,
+        "force": force,
+        "replayed": False,
+    }
+
+
+def _manifest_end(plan: Plan, rows: list[dict], status: str, done: Execution, fault) -> dict[str, Any]:
+    """The manifest's fields written when the run ends, but for its wall time and load after."""
+    errors = done.reference_errors
+    status_counts = collections.Counter(row["status"] for row in rows)  # the rows as results.parquet holds them
+    return {
+        "status": status,
+        "finished": datetime.now(timezone.utc).isoformat(),
+        "task_time_s": done.task_seconds,
+        "rows": len(rows),
+        "failures": len(rows) - status_counts["ok"],
+        "status_counts": dict(status_counts.most_common()),
+        "reference_failures": {
+            f"{ref.view.folder}/{_reference_name(ref, plan)}": errors[ref.key]
+            for ref in plan.references
+            if ref.key in errors
+        },
+        "error": str(fault) if fault else None,
+        "calibration": calibration_summary(rows),
+    }
+
+
+class _NoPool:
+    """The executor of a replay record's pass: everything is cached, so no task is started; one that
+    is not (an entry damaged meanwhile) becomes a failed row, and the record is not written."""
+
+    def map(self, tasks):
+        return [(job, "failed", "not cached") for job, _ in tasks]
+
+
+def _record_replay(plan: Plan, fingerprint: dict[str, Any]) -> None:
+    """Write the replay record of this plan (aobench/experiment/replay.py): what a cached rerun would
+    write, found by running the cached rerun's own pass over the store (nothing is copied), with every
+    store entry that pass read. Not written when that pass is not all cache hits."""
+    from aobench.experiment.paths import path_summaries
+
+    plan.store.reads = {}
+    try:
+        images = _Images(plan, None)
+        done = execute(plan, _NoPool(), plan.references, plan.runs, images=images)
+        images.views(done.reference_errors)
+        manifest = {**_manifest_start(plan, "local", False), **_manifest_end(plan, done.rows, "complete", done, None)}
+        del manifest["finished"]  # a replay's own, as its run id and times are
+        reads = plan.store.reads
+    finally:
+        plan.store.reads = None
+    rows = done.rows
+    if images.encoded or len(rows) != len(plan.runs) or not all(r["cache_hit"] and r["status"] == "ok" for r in rows):
+        return
+    try:
+        replay.write_record(plan, fingerprint, manifest, rows, path_summaries(plan, rows), images.copies, reads)
+    except UserError as exc:  # a full disk: the run is complete, only its replay is missing
+        print(f"aobench: warning: no replay record: {exc}", file=sys.stderr)
 
 
 def calibration_summary(rows: list[dict]) -> dict[str, Any]:
@@ -621,38 +624,3 @@ def print_plan(plan: Plan, file=None) -> None:
         by_method[j.method] = by_method.get(j.method, 0) + 1
     for name, n in by_method.items():
         print(f"  {name}: {n // max(1, len(plan.views))} settings per view", file=file)
-
-
-class _Progress:
-    """A rich progress bar (tasks done and left, ETA) on stderr, or nothing."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.bar = None
-        if enabled and total:
-            from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self.bar = Progress(
-                TextColumn("{task.description:<40}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-                console=Console(stderr=True),
-                transient=False,
-            )
-            self.bar.start()
-            self.task = self.bar.add_task("planning", total=total)
-
-    def describe(self, text: str) -> None:
-        if self.bar:
-            self.bar.update(self.task, description=text[:40])
-
-    def advance(self, n: int = 1) -> None:
-        if self.bar and n:
-            self.bar.advance(self.task, n)
-
-    def close(self) -> None:
-        if self.bar:
-            self.bar.update(self.task, description="done")
-            self.bar.stop()

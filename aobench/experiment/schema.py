@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator,
 
 from aobench import catalog
 from aobench.errors import ConfigError
+from aobench.experiment.output_folder import DEFAULT_OUTPUT
 from aobench.scene.camera import MAX_RESOLUTION
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -229,7 +230,7 @@ class ExperimentFile(_Strict):
     methods: Annotated[list[MethodSpec], Field(min_length=1)]
     timing: TimingSpec = TimingSpec()
     metrics: list[str] | None = None  # default: every metric
-    output: str = "results"
+    output: str = DEFAULT_OUTPUT
     executor: Literal["local", "ray"] = "local"
     plugin_paths: list[str] = []
     report: ReportSpec = ReportSpec()

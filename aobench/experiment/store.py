@@ -9,6 +9,10 @@ it: a JSON that does not parse, a missing or truncated .npz, or one whose bytes 
 their checksum (a bit flip, an edit in place) is reported on stderr, removed, and read as a miss,
 so the caller recomputes it; a damaged entry never crashes a run and is never used (README,
 "Cache"). Two workers finishing the same task write identical content; the last rename wins.
+
+``reads``, when a dict, records every entry read intact (the SHA-256 of its JSON, which holds the
+checksums of its other files) and every presence check: what a cached rerun's replay record lists
+(aobench/experiment/replay.py).
 """
 
 from __future__ import annotations
@@ -21,11 +25,12 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from aobench.fileio import atomic_write
+
+if TYPE_CHECKING:
+    import numpy as np
 
 KINDS = ("gbuffer", "reference", "run", "score")
 
@@ -39,12 +44,13 @@ def content_key(*parts: Any) -> str:
 @dataclass(frozen=True)
 class Entry:
     """A checked store entry: its metadata, its arrays, the exact bytes of its .npz and of its
-    preview PNG (None for an entry stored before previews were)."""
+    preview PNG (None for an entry stored before previews were), and the SHA-256 of its JSON file."""
 
     metadata: dict[str, Any]
     arrays: dict[str, np.ndarray]
     npz: bytes | None
     preview: bytes | None = None
+    digest: str = ""
 
 
 def _read(path: str) -> bytes:
@@ -60,6 +66,7 @@ def _checksum(record: dict) -> str:
 class ArtifactStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
+        self.reads: dict[tuple[str, str], str | bool] | None = None  # see the module's docstring
 
     def _stem(self, kind: str, key: str) -> str:
         """An entry's files less their suffix, as a string (a cached rerun reads hundreds of entries,
@@ -71,9 +78,14 @@ class ArtifactStore:
 
     def has(self, kind: str, key: str) -> bool:
         """Whether an entry looks present (its JSON exists); cheap, unchecked: for plan counts."""
-        return self._base(kind, key).with_suffix(".json").is_file()
+        present = os.path.isfile(self._stem(kind, key) + ".json")
+        if self.reads is not None:
+            self.reads.setdefault((kind, key), present)
+        return present
 
     def put(self, kind: str, key: str, arrays: dict[str, np.ndarray] | None, metadata: dict) -> Path:
+        import numpy as np
+
         base = self._base(kind, key)
         record = {**metadata, "key": key, "kind": kind, "created": time.time()}
         if arrays:
@@ -95,11 +107,20 @@ class ArtifactStore:
         atomic_write(base.with_suffix(".json"), lambda fh: fh.write(text))
         return base
 
-    def get(self, kind: str, key: str, fresh_after: float | None = None, decode: bool = True) -> Entry | None:
+    def get(
+        self, kind: str, key: str, fresh_after: float | None = None, decode: bool = True, known: str | None = None
+    ) -> Entry | None:
         """The checked entry, or None: absent, damaged (reported and removed), or written before
         ``fresh_after`` (a ``--force`` run recomputes what earlier runs stored). ``decode=False``:
         the bytes checked against their checksums but the arrays left undecoded (``arrays`` empty),
-        for a caller that only copies them."""
+        for a caller that only copies them. ``known``: the SHA-256 of this entry's JSON when it was last
+        read intact (a replay record's); JSON of exactly those bytes is not checked again."""
+        entry = self._get(kind, key, fresh_after, decode, known)
+        if entry is not None and self.reads is not None:
+            self.reads[(kind, key)] = entry.digest
+        return entry
+
+    def _get(self, kind: str, key: str, fresh_after: float | None, decode: bool, known: str | None) -> Entry | None:
         base = self._stem(kind, key)
         try:
             text = _read(base + ".json")
@@ -107,11 +128,13 @@ class ArtifactStore:
             return None
         except OSError as exc:
             return self._damaged(kind, key, f"unreadable metadata ({exc.strerror or exc})")
+        text_digest = hashlib.sha256(text).hexdigest()
         try:
             meta = json.loads(text)
             if not isinstance(meta, dict) or meta.get("key") != key or meta.get("kind") != kind:
                 raise ValueError("metadata of another entry")
-            if meta.pop("checksum", None) != _checksum(meta):
+            stored = meta.pop("checksum", None)
+            if text_digest != known and stored != _checksum(meta):
                 raise ValueError("metadata does not match its checksum")
         except (ValueError, UnicodeDecodeError) as exc:
             return self._damaged(kind, key, f"bad metadata: {exc}")
@@ -119,7 +142,7 @@ class ArtifactStore:
             return None
         digest = meta.get("npz_sha256")
         if digest is None:
-            return Entry(meta, {}, None)
+            return Entry(meta, {}, None, digest=text_digest)
         try:
             data = _read(base + ".npz")
         except OSError as exc:
@@ -129,6 +152,8 @@ class ArtifactStore:
         arrays = {}
         try:
             if decode:
+                import numpy as np
+
                 with np.load(io.BytesIO(data), allow_pickle=False) as npz:
                     arrays = {name: npz[name] for name in npz.files}
         except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
@@ -141,7 +166,7 @@ class ArtifactStore:
                 return self._damaged(kind, key, f"preview unreadable ({exc.strerror or exc})")
             if hashlib.sha256(preview).hexdigest() != meta["png_sha256"]:
                 return self._damaged(kind, key, "preview does not match its checksum (truncated, flipped or edited)")
-        return Entry(meta, arrays, data, preview)
+        return Entry(meta, arrays, data, preview, text_digest)
 
     def _damaged(self, kind: str, key: str, why: str) -> None:
         print(f"aobench: store: {kind} entry {key[:12]} is damaged ({why}); removed, recomputing", file=sys.stderr)

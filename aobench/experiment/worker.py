@@ -30,7 +30,8 @@ from aobench.definition import AODefinition
 from aobench.experiment.store import ArtifactStore
 from aobench.experiment.task import ReferenceOutcome, ReferenceTask, RunOutcome, RunTask
 from aobench.gbuffer import GBuffer
-from aobench.timing import CalibrationKernel, adaptive_times, choose_clock, load_average, timing_stats
+from aobench.provenance import load_average
+from aobench.timing import CalibrationKernel, adaptive_times, choose_clock, timing_stats
 
 
 class TaskError(Exception):

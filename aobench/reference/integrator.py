@@ -25,14 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aobench.definition import AODefinition
+from aobench.definition import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR, AODefinition
 from aobench.reference.certify import certify_open
 from aobench.reference.estimator import facing_normals, ray_offset, sample_accessibility
 from aobench.reference.sampling import hemisphere, pass_unit_square
 from aobench.scene import Camera, Scene
 
-DEFAULT_TARGET_STDERR = 0.002
-DEFAULT_MAX_SPP = 16384
 DEFAULT_SPP_PER_PASS = 8
 DEFAULT_MIN_PASSES = 16
 DEFAULT_RAY_BUDGET = 1 << 22  # rays per batch: about 200 MB of ray data in the llvm variant

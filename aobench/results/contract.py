@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
-from aobench.metrics import CALIBRATED_COLUMNS, HEIGHTFIELD_COLUMNS, INTEGER_COLUMNS, METRIC_COLUMNS, NATIVE_COLUMNS
 
 SCHEMA_VERSION = 2
 MANIFEST_KIND = "aobench.run"
@@ -122,17 +121,29 @@ def paths_arrow(rows: list[dict[str, Any]]):
     return _arrow_table(rows, *_paths_columns(rows))
 
 
+def _score_columns(metrics: tuple[str, ...] | None) -> tuple[str, ...]:
+    """The score columns in order: ``metrics`` (default every one) in METRIC_COLUMNS' order, then the
+    native, calibrated and height-field columns. aobench.metrics is imported here, not with the
+    contract: a cached rerun's replay writes a run folder without numpy (aobench/experiment/replay.py)."""
+    from aobench.metrics import CALIBRATED_COLUMNS, HEIGHTFIELD_COLUMNS, METRIC_COLUMNS, NATIVE_COLUMNS
+
+    chosen = METRIC_COLUMNS if metrics is None else tuple(m for m in METRIC_COLUMNS if m in metrics)
+    return (*chosen, *NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)
+
+
 def metric_dtype(name: str) -> str:
+    from aobench.metrics import INTEGER_COLUMNS
+
     return "Int64" if name in INTEGER_COLUMNS else "float64"
 
 
-def column_dtypes(metrics: tuple[str, ...] = METRIC_COLUMNS) -> dict[str, str]:
-    """Every fixed column of the results table with its dtype (parameter columns are added per run)."""
+def column_dtypes(metrics: tuple[str, ...] | None = None) -> dict[str, str]:
+    """Every fixed column of the results table with its dtype (parameter columns are added per run);
+    ``metrics``: the metric columns the run computed (default every one)."""
     return {
         **VIEW_COLUMNS,
         **RUN_COLUMNS,
-        **{m: metric_dtype(m) for m in METRIC_COLUMNS if m in metrics},
-        **{m: metric_dtype(m) for m in (*NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)},
+        **{m: metric_dtype(m) for m in _score_columns(metrics)},
         **BOOKKEEPING_COLUMNS,
     }
 
@@ -157,20 +168,19 @@ def params_json(params: dict[str, Any]) -> str:
     return json.dumps(params, sort_keys=True)
 
 
-def _results_columns(rows: list[dict[str, Any]], metrics: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
+def _results_columns(rows: list[dict[str, Any]], metrics: tuple[str, ...] | None) -> tuple[list[str], dict[str, str]]:
     """results.parquet's columns in order and the fixed ones' dtypes."""
     fixed = column_dtypes(metrics)
     params = sorted({k for row in rows for k in row if k.startswith("param_")})
-    scores = (*(m for m in METRIC_COLUMNS if m in metrics), *NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)
-    return [*VIEW_COLUMNS, *RUN_COLUMNS, *scores, *params, *BOOKKEEPING_COLUMNS], fixed
+    return [*VIEW_COLUMNS, *RUN_COLUMNS, *_score_columns(metrics), *params, *BOOKKEEPING_COLUMNS], fixed
 
 
-def tidy_table(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
+def tidy_table(rows: list[dict[str, Any]], metrics: tuple[str, ...] | None = None):
     """The results table of ``rows`` with the contract's column order and dtypes."""
     return _typed_table(rows, *_results_columns(rows, metrics))
 
 
-def results_arrow(rows: list[dict[str, Any]], metrics: tuple[str, ...] = METRIC_COLUMNS):
+def results_arrow(rows: list[dict[str, Any]], metrics: tuple[str, ...] | None = None):
     """:func:`tidy_table` as the Arrow table results.parquet stores (:func:`_arrow_table`)."""
     return _arrow_table(rows, *_results_columns(rows, metrics))
 

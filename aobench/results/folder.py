@@ -57,6 +57,11 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     return manifest
 
 
+def row_line(row: dict) -> str:
+    """One line of rows.jsonl."""
+    return json.dumps(row, default=str) + "\n"
+
+
 class RowLog:
     """rows.jsonl: one JSON object per line, appended and flushed as each task ends."""
 
@@ -64,7 +69,7 @@ class RowLog:
         self.file = open(Path(run_dir) / ROWS, "a")
 
     def append(self, row: dict) -> None:
-        self.file.write(json.dumps(row, default=str) + "\n")
+        self.file.write(row_line(row))
         self.file.flush()
 
     def close(self) -> None:
@@ -79,9 +84,18 @@ def write_results(run_dir: Path, rows: list[dict], metrics: tuple[str, ...]) -> 
 def _write_parquet(path: Path, table) -> Path:
     """An Arrow table with its pandas metadata as pandas' DataFrame.to_parquet(index=False) writes it
     (pyarrow's writer, snappy), without importing pandas."""
+    data = parquet_bytes(table)
+    return atomic_write(path, lambda fh: fh.write(data))
+
+
+def parquet_bytes(table) -> bytes:
+    """The Parquet file of an Arrow table, as :func:`_write_parquet` writes it."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return atomic_write(path, lambda fh: pq.write_table(table, fh, compression="snappy"))
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="snappy")
+    return sink.getvalue().to_pybytes()
 
 
 def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, list[str], list[str]]:

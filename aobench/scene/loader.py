@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from aobench.scene.meshio import MeshFileError, check_mesh_file, checked_bounds,
 from aobench.scene.messages import validation_message as _validation_message
 from aobench.scene.normals import vertex_normals, weld
 from aobench.scene.path import frame_name, path_poses
+from aobench.yamlio import YamlLoader, _CYamlLoader, load_yaml  # noqa: F401 (_CYamlLoader: tests read it here)
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +61,9 @@ class Scene:
     tags: tuple[str, ...] = ()
     # a path camera's frames by its name (aobench/scene/path.py); ``cameras`` holds its first frame
     paths: dict[str, tuple[Camera, ...]] = field(default_factory=dict)
+    # the mesh files the content hash covers besides the scene file itself (a cached rerun's replay
+    # checks them, aobench/experiment/replay.py)
+    mesh_files: tuple[Path, ...] = ()
 
     def camera(self, name: str | None = None) -> Camera:
         """The named camera (a path's name: its first frame; a frame's name: that frame), or the first
@@ -116,58 +119,6 @@ class Scene:
             ],
             "cameras": [c.summary() for c in self.cameras],
         }
-
-
-class YamlLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with YAML 1.2's floats: ``1e-3`` and ``2E5`` are numbers.
-
-    PyYAML resolves floats by the YAML 1.1 pattern, which needs a dot in the mantissa and a sign
-    in the exponent, so ``1e-3`` would reach a parameter as the string '1e-3'. YAML 1.2 (core
-    schema, section 10.3.2) reads ``[-+]?(\\.[0-9]+|[0-9]+(\\.[0-9]*)?)([eE][-+]?[0-9]+)?`` as a float;
-    this pattern adds it to 1.1's (``.inf``, ``.nan``, ``1_000.5``, ``190:20:30.15``), so no
-    value that was a float stops being one. Every YAML read of aobench goes through it.
-    """
-
-
-YamlLoader.yaml_implicit_resolvers = {
-    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:float"]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-YamlLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-        |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-        |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
-        |[-+]?\.(?:inf|Inf|INF)
-        |\.(?:nan|NaN|NAN))$""",
-        re.VERBOSE,
-    ),
-    list("-+0123456789."),
-)
-
-
-# The same loader on libyaml's parser (PyYAML's C extension, where it is built): the resolvers and
-# constructors above are PyYAML's Python ones, so values come out the same, about 8 times faster (the
-# YAML of a cached rerun's experiment and six scenes took a tenth of a second in the Python parser).
-_CYamlLoader = None
-if getattr(yaml, "CSafeLoader", None) is not None:
-
-    class _CYamlLoader(yaml.CSafeLoader):  # type: ignore[no-redef]
-        yaml_implicit_resolvers = YamlLoader.yaml_implicit_resolvers
-
-
-def load_yaml(text: str):
-    """``text`` as Python values through :class:`YamlLoader` (raises yaml.YAMLError). Parsed by libyaml
-    where it is built; text that libyaml refuses is parsed again in Python, so an error's message and
-    line are PyYAML's own (tests/test_scene.py checks that both parsers read every shipped file alike)."""
-    if _CYamlLoader is not None:
-        try:
-            return yaml.load(text, Loader=_CYamlLoader)  # a SafeLoader: plain data only
-        except yaml.YAMLError:
-            pass
-    return yaml.load(text, Loader=YamlLoader)
 
 
 def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
@@ -291,12 +242,13 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
     digest = hashlib.sha256(raw)
     base = path.parent if path else Path.cwd()
     label = str(path) if path else "<scene>"
-    objects = []
+    objects, mesh_files = [], []
     for i, obj in enumerate(spec.objects):
         where = f"{label}: objects[{i}]"
         if isinstance(obj, schema.MeshFile):
             mesh_path = (base / obj.path).resolve()
             where = f"{where} ({mesh_path})"
+            mesh_files.append(mesh_path)
             try:
                 if not geometry:
                     check_mesh_file(mesh_path)
@@ -351,7 +303,15 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
         except UserError as exc:
             raise ConfigError(f"{label}: {exc}; set name: in the file") from None
     return Scene(
-        name, path, spec.description, tuple(objects), tuple(cameras), digest.hexdigest(), tuple(spec.tags), paths
+        name,
+        path,
+        spec.description,
+        tuple(objects),
+        tuple(cameras),
+        digest.hexdigest(),
+        tuple(spec.tags),
+        paths,
+        tuple(mesh_files),
     )
 
 

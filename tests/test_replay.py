@@ -1,0 +1,295 @@
+"""A cached rerun's replay (aobench/experiment/replay.py; README, "Cache").
+
+The reference for every replayed run folder is the run folder a planned cached rerun of the same
+command writes (aobench.experiment.runner.run, which never replays): the replay must write the same
+files byte for byte, and a manifest that differs only in the fields that name the run. Each change
+to an input must make ``replay`` refuse, and undoing the change must make it replay again, so each
+refusal is shown to come from that change alone.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from aobench.experiment import run
+from aobench.experiment.replay import replay
+from aobench.experiment.runner import run as planned_run
+from aobench.experiment.store import ArtifactStore
+
+ROOT = Path(__file__).resolve().parent.parent
+# the manifest's fields that name one run (aobench/experiment/output_folder.py, run_identity) or time it
+PER_RUN = {"run_id", "created", "git_commit", "load_avg_before", "load_avg_after", "finished", "wall_time_s", "replayed"}
+
+
+def _experiment(folder: Path) -> Path:
+    """A small experiment file with a mesh scene (its mesh copied too) and a procedural scene."""
+    (folder / "meshes").mkdir(parents=True)
+    shutil.copy(ROOT / "scenes" / "meshes" / "bunny.off", folder / "meshes" / "bunny.off")
+    shutil.copy(ROOT / "scenes" / "bunny.yaml", folder / "bunny.yaml")
+    shutil.copy(ROOT / "scenes" / "groove.yaml", folder / "groove.yaml")
+    path = folder / "exp.yaml"
+    path.write_text(
+        "name: replayed\n"
+        "scenes:\n"
+        "  - {path: bunny.yaml, resolution: [24, 18]}\n"
+        "  - {path: groove.yaml, resolution: [24, 18]}\n"
+        "reference: {target_stderr: 0.02, max_spp: 64}\n"
+        "methods:\n"
+        "  - {name: hbao, params: {directions: [2, 4]}}\n"
+        "  - {name: ssao, params: {samples: 4}}\n"
+        "timing: {warmup: 0, repeats: 1, time_limit_s: 120}\n"
+        "output: out\n"
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def cold(tmp_path_factory):
+    """An experiment run once (cold, so it wrote a replay record); its file and output folder."""
+    folder = tmp_path_factory.mktemp("replay")
+    path = _experiment(folder)
+    result = run(path)
+    assert not result.replayed and result.failures == 0
+    return path, folder / "out"
+
+
+def _files(run_dir: Path) -> dict[str, bytes]:
+    return {p.relative_to(run_dir).as_posix(): p.read_bytes() for p in sorted(run_dir.rglob("*")) if p.is_file()}
+
+
+def _manifest(run_dir: Path) -> dict:
+    return json.loads((run_dir / "manifest.json").read_text())
+
+
+def test_a_replay_writes_what_a_planned_cached_rerun_writes(cold):
+    path, _ = cold
+    planned = planned_run(path)  # the reference: every row read from the store, nothing replayed
+    replayed = run(path)
+    assert replayed.replayed and not planned.replayed
+    assert (replayed.rows, replayed.failures) == (planned.rows, planned.failures)
+    a, b = _files(planned.run_dir), _files(replayed.run_dir)
+    assert sorted(a) == sorted(b)
+    assert any(name.startswith("images/") for name in a) and "results.parquet" in a
+    for name in a:
+        if name != "manifest.json":
+            assert a[name] == b[name], name
+    ma, mb = _manifest(planned.run_dir), _manifest(replayed.run_dir)
+    assert {k: v for k, v in ma.items() if k not in PER_RUN} == {k: v for k, v in mb.items() if k not in PER_RUN}
+    assert (ma["replayed"], mb["replayed"]) == (False, True)
+    assert mb["status"] == "complete" and mb["counts"]["method runs"] == [6, 6]  # 2 views x 3 settings
+    assert replayed.table["cache_hit"].all() and len(replayed.table) == 6
+
+
+def test_a_cold_runs_record_is_the_planned_reruns(cold, tmp_path):
+    """The record a cold run writes (its cached rerun found over the store) and the one a cached
+    rerun writes are the same record."""
+    path, out = cold
+    records = sorted((out / ".store" / "replay").rglob("*.json"))
+    assert len(records) == 1
+    before = records[0].read_bytes()
+    planned_run(path)
+    assert records[0].read_bytes() == before
+
+
+def _undo(path: Path):
+    data = path.read_bytes()
+    return lambda: path.write_bytes(data)
+
+
+def _append(path: Path, text: bytes = b"\n# an edit\n"):
+    undo = _undo(path)
+    path.write_bytes(path.read_bytes() + text)
+    return undo
+
+
+def _store_file(out: Path, kind: str, suffix: str) -> Path:
+    return sorted((out / ".store" / kind).rglob(f"*{suffix}"))[0]
+
+
+def _rewrite_metric(out: Path):
+    """A run's score entry recomputed with another value, checksum and all (as --force would)."""
+    from aobench.experiment.store import _checksum
+
+    path = _store_file(out, "score", ".json")
+    undo = _undo(path)
+    meta = json.loads(path.read_text())
+    meta.pop("checksum")
+    meta["metrics"]["rmse"] += 1e-6
+    meta["checksum"] = _checksum(meta)
+    path.write_text(json.dumps(meta, indent=1))
+    return undo
+
+
+def _flip(path: Path):
+    undo = _undo(path)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+    return undo
+
+
+def _remove(path: Path):
+    undo = _undo(path)
+    path.unlink()
+    return undo
+
+
+def _edit_record(out: Path):
+    path = next((out / ".store" / "replay").rglob("*.json"))
+    undo = _undo(path)
+    record = json.loads(path.read_text())
+    record["rows"] += 1  # the checksum is left as it was
+    path.write_text(json.dumps(record, indent=1))
+    return undo
+
+
+CHANGES = {
+    "the experiment file": lambda path, out: _append(path),
+    "a scene file": lambda path, out: _append(path.parent / "groove.yaml"),
+    "a mesh": lambda path, out: _append(path.parent / "meshes" / "bunny.off", b"\n"),
+    "a run's score recomputed": lambda path, out: _rewrite_metric(out),
+    "a run's arrays flipped": lambda path, out: _flip(_store_file(out, "run", ".npz")),
+    "a reference's preview flipped": lambda path, out: _flip(_store_file(out, "reference", ".png")),
+    "a G-buffer removed (counted only)": lambda path, out: _remove(_store_file(out, "gbuffer", ".json")),
+    "the record edited": lambda path, out: _edit_record(out),
+    "the record's results flipped": lambda path, out: _flip(_store_file(out, "replay", ".results.parquet")),
+}
+
+
+@pytest.mark.parametrize("change", CHANGES)
+def test_a_changed_input_is_not_replayed(cold, change, capsys):
+    path, out = cold
+    assert replay(path) is not None  # replayable before the change
+    shutil.copytree(out / ".store", out.parent / "store-before", dirs_exist_ok=True)
+    undo = CHANGES[change](path, out)
+    try:
+        assert replay(path) is None
+    finally:
+        undo()
+        # a damaged entry is removed by the store when read (README, "Cache"): put the store back
+        shutil.rmtree(out / ".store")
+        shutil.copytree(out.parent / "store-before", out / ".store")
+        shutil.rmtree(out.parent / "store-before")
+    assert replay(path) is not None  # and replayable again once it is undone
+
+
+def test_other_commands_environments_and_versions_are_not_replayed(cold, monkeypatch, tmp_path):
+    path, out = cold
+    assert replay(path) is not None
+    assert replay(path, out=out / "elsewhere") is None  # another output folder: no record there
+    assert replay(path, executor="ray") is None and replay(path, address="auto") is None
+    monkeypatch.chdir(path.parent.parent)  # the same file named by another path: another experiment_file
+    assert replay(str(path.relative_to(path.parent.parent))) is None
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setenv("AOBENCH_PLUGIN_PATH", str(tmp_path))
+    assert replay(path) is None
+    monkeypatch.delenv("AOBENCH_PLUGIN_PATH")
+    from aobench import provenance
+
+    real = provenance.versions()
+    monkeypatch.setattr(provenance, "versions", lambda: {**real, "numpy": "0.0"})
+    assert replay(path) is None
+    monkeypatch.undo()
+    assert replay(path) is not None
+    assert not run(path, force=True).replayed  # --force always plans and recomputes
+
+
+def test_a_new_file_beside_a_bare_scene_name_is_not_replayed(tmp_path):
+    """A bare name resolves to a shipped scene only while no file of that name sits beside the
+    experiment (README "Scene files"), so such a file appearing changes the plan."""
+    path = tmp_path / "exp.yaml"
+    path.write_text(
+        "name: bare\nscenes: [groove]\nreference: {target_stderr: 0.02, max_spp: 32}\n"
+        "methods: [{name: ssao, params: {samples: 4}}]\ntiming: {warmup: 0, repeats: 1}\noutput: out\n"
+    )
+    run(path)
+    assert replay(path) is not None
+    (tmp_path / "groove").write_text("name: other\n")
+    assert replay(path) is None
+
+
+def test_the_command_line_replays_without_numpy_or_pydantic(cold):
+    """`aobench run` of an unchanged experiment replays without importing numpy or pydantic (the
+    reason a replay is fast; aobench/experiment/replay.py)."""
+    path, _ = cold
+    code = (
+        "import sys\n"
+        "from aobench.cli import main\n"
+        f"assert main(['run', {str(path)!r}, '--no-report', '--quiet']) == 0\n"
+        "print(sorted(m for m in ('numpy', 'pydantic', 'pandas', 'aobench.experiment.plan') if m in sys.modules))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=path.parent, timeout=120)
+    assert r.returncode == 0, r.stderr
+    results, imported = r.stdout.splitlines()
+    assert imported == "[]"
+    run_dir = Path(results.removeprefix("results: ")).parent
+    assert _manifest(run_dir)["replayed"] is True
+
+
+def test_a_damaged_store_read_by_a_replay_is_healed_by_the_planned_run(cold):
+    """A replay that meets a damaged entry falls back to planning, which recomputes the entry; the
+    rerun after that replays again."""
+    path, out = cold
+    _flip(_store_file(out, "run", ".npz"))
+    healed = run(path)
+    assert not healed.replayed and healed.failures == 0
+    table = healed.table
+    assert (~table["cache_hit"]).sum() == 1  # the damaged run recomputed, the rest read from the store
+    assert run(path).replayed
+
+
+def test_the_store_records_what_it_read(tmp_path):
+    store = ArtifactStore(tmp_path)
+    store.put("score", "k" * 64, None, {"metrics": {"rmse": 0.5}})
+    store.reads = {}
+    entry = store.get("score", "k" * 64)
+    assert store.has("run", "r" * 64) is False
+    assert store.reads == {("score", "k" * 64): entry.digest, ("run", "r" * 64): False}
+    import hashlib
+
+    assert entry.digest == hashlib.sha256(store.path("score", "k" * 64, ".json").read_bytes()).hexdigest()
+
+
+def test_a_tree_digest_sees_every_edit_but_byte_code(tmp_path):
+    from aobench.experiment.replay import tree_digest
+
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    (tmp_path / "pkg" / "shader.glsl").write_text("void main() {}\n")
+    first = tree_digest(tmp_path)
+    (tmp_path / "pkg" / "__pycache__").mkdir()
+    (tmp_path / "pkg" / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"\0")
+    (tmp_path / "b.pyc").write_bytes(b"\0")
+    assert tree_digest(tmp_path) == first
+    edits = [
+        lambda: (tmp_path / "pkg" / "a.py").write_text("x = 2\n"),
+        lambda: (tmp_path / "pkg" / "new.py").write_text(""),
+        lambda: (tmp_path / "pkg" / "shader.glsl").unlink(),
+        lambda: (tmp_path / "pkg" / "a.py").rename(tmp_path / "pkg" / "c.py"),
+    ]
+    seen = {first}
+    for edit in edits:
+        edit()
+        digest = tree_digest(tmp_path)
+        assert digest not in seen
+        seen.add(digest)
+
+
+def test_the_record_checks_the_package_and_the_built_in_methods(cold):
+    import aobench_methods
+
+    import aobench
+
+    _, out = cold
+    record = json.loads(next((out / ".store" / "replay").rglob("*.json")).read_text())
+    folders = [folder for folder, _ in record["trees"]]
+    assert str(Path(aobench.__file__).parent.resolve()) in folders
+    assert str(Path(aobench_methods.__file__).resolve().parent) in folders
+    inputs = [path for path, _ in record["inputs"]]
+    assert any(p.endswith("bunny.off") for p in inputs) and any(p.endswith("groove.yaml") for p in inputs)
