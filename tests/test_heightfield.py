@@ -38,9 +38,10 @@ HBAO = discover(entry_points=False).get("hbao")
 def test_the_traversal_matches_its_numpy_oracle(ctx, scene_dir, name, thickness, border, size):
     """The same rays (directions from the reference's sampler, cast to float64 for the oracle)
     through the compiled traversal and the oracle's (all crossings solved and sorted, cells found
-    from midpoints): the same rays hit, at the same distance to 2e-5 R. Both are float64, so they
-    differ by rounding only (measured at most 1.1e-15 R in these cases); 2e-5 R is what the float32 tracer
-    before them needed."""
+    from midpoints): the same rays hit, at the same distance to 1e-12 R. Both are float64, so they
+    differ by rounding only (measured at most 1.1e-15 R in these cases): 1e-12 R leaves three orders
+    of magnitude for another order of operations, and is far below any error that matters (a float32
+    tracer, as the first one was, needed 2e-5 R)."""
     select_mitsuba_variant()
     scene = load_scene(scene_dir / f"{name}.yaml")
     cam = dataclasses.replace(scene.camera(), resolution=(size, size * 3 // 4))
@@ -56,14 +57,15 @@ def test_the_traversal_matches_its_numpy_oracle(ctx, scene_dir, name, thickness,
     print(f"{name}: {len(t)} rays, {hit.sum()} hit")
     assert hit.sum() >= 20  # the case exercises occlusion (thin: 368 of 5632 rays)
     np.testing.assert_array_equal(hit, hit_oracle)
-    np.testing.assert_allclose(t[hit], t_oracle[hit], rtol=0, atol=2e-5 * definition.radius)
+    np.testing.assert_allclose(t[hit], t_oracle[hit], rtol=0, atol=1e-12 * definition.radius)
 
 
 def test_skipping_blocks_of_the_depth_chain_changes_no_hit(ctx, scene_dir):
     """The min-depth chain only skips blocks the ray passes in front of, so the traversal with it
     and quad by quad (levels=0, the traversal the oracle test checks at small sizes) agree ray for
     ray on an image large enough for blocks of 64 x 64 quads: the same rays hit, at the same t
-    (the skipped pieces are crossed at the same float64 crossings: measured bit for bit)."""
+    (the skipped pieces are crossed at the same float64 crossings: measured bit for bit; 1e-12 R as
+    for the oracle)."""
     select_mitsuba_variant()
     scene = load_scene(scene_dir / "sphere_on_plane.yaml")
     cam = dataclasses.replace(scene.camera(), resolution=(128, 96))
@@ -78,7 +80,7 @@ def test_skipping_blocks_of_the_depth_chain_changes_no_hit(ctx, scene_dir):
     (t, hit), (t0, hit0) = out
     assert hit0.sum() > 1000
     np.testing.assert_array_equal(hit, hit0)
-    np.testing.assert_allclose(t[hit], t0[hit], rtol=0, atol=1e-6 * definition.radius)
+    np.testing.assert_allclose(t[hit], t0[hit], rtol=0, atol=1e-12 * definition.radius)
 
 
 def _interior(mask: np.ndarray, margin: int) -> np.ndarray:

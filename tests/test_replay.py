@@ -293,3 +293,27 @@ def test_the_record_checks_the_package_and_the_built_in_methods(cold):
     assert str(Path(aobench_methods.__file__).resolve().parent) in folders
     inputs = [path for path, _ in record["inputs"]]
     assert any(p.endswith("bunny.off") for p in inputs) and any(p.endswith("groove.yaml") for p in inputs)
+
+
+def test_a_plugin_folder_edited_or_added_to_is_not_replayed(tmp_path):
+    """The plugin path is checked whole: the plugin's shader edited, or another plugin folder added
+    beside it (which the registry would load too), each makes the rerun plan again."""
+    from aobench.methods.skeleton import new_method
+
+    new_method("mine", tmp_path / "plugins")
+    path = tmp_path / "exp.yaml"
+    path.write_text(
+        "name: plugged\nscenes: [{path: " + str(ROOT / "scenes" / "groove.yaml") + ", resolution: [24, 18]}]\n"
+        "plugin_paths: [plugins]\nreference: {target_stderr: 0.02, max_spp: 32}\n"
+        "methods: [{name: mine}]\ntiming: {warmup: 0, repeats: 1}\noutput: out\n"
+    )
+    assert run(path).failures == 0
+    assert replay(path) is not None
+    shader = tmp_path / "plugins" / "mine" / "mine.frag.glsl"
+    undo = _append(shader, b"\n// an edit\n")
+    assert replay(path) is None
+    undo()
+    assert replay(path) is not None
+    (tmp_path / "plugins" / "other").mkdir()
+    (tmp_path / "plugins" / "other" / "__init__.py").write_text("")
+    assert replay(path) is None

@@ -26,8 +26,9 @@ def run(
     """Run an experiment (a YAML path or a dict in the same format); the results table and the run folder.
 
     A rerun whose every input is unchanged since a complete run is replayed from that run's record
-    (README, "Cache"); anything else is planned and executed by :func:`aobench.experiment.runner.run`,
-    which documents the options. ``force`` and ``dry_run`` always plan.
+    (README, "A cached rerun is replayed"); anything else is planned and executed by
+    :func:`aobench.experiment.runner.run`, which documents the options. ``force`` and ``dry_run``
+    always plan.
     """
     if not (force or dry_run):
         from aobench.experiment.replay import replay

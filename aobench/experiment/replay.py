@@ -17,8 +17,9 @@ everything that run folder depends on:
 
 ``replay`` checks all of it and then copies the entries' checked bytes into a new run folder, whose
 manifest says ``"replayed": true``; if anything differs or cannot be read it returns None and the
-command plans and runs as usual (README, "Cache"). This module imports neither numpy nor pydantic: a
-replay costs a small part of a planned cached rerun, most of which was importing and validating.
+command plans and runs as usual (README, "A cached rerun is replayed"). This module imports neither
+numpy nor pydantic: a replay costs a small part of a planned cached rerun, most of which was
+importing and validating.
 """
 
 from __future__ import annotations
@@ -39,7 +40,6 @@ from aobench.results.contract import contained
 
 FORMAT = 1
 KIND = "replay"
-FILES = ("rows.jsonl", "results.parquet", "paths.parquet")  # the run folder's files a record holds
 
 
 def replay_invocation(source: str | Path, out: str | Path | None, executor: str | None) -> dict[str, Any]:
@@ -101,8 +101,9 @@ def _output(source: Path, raw: bytes, out: str | Path | None) -> Path | None:
     return source.parent / output if isinstance(output, str) else None
 
 
-def _record_key(invocation: dict[str, Any], experiment_sha256: str) -> str:
-    return content_key(KIND, FORMAT, invocation, experiment_sha256)
+def _record_key(invocation: dict[str, Any]) -> str:
+    """A record's name: one per command, so an edited experiment's record replaces the last one."""
+    return content_key(KIND, FORMAT, invocation)
 
 
 def _entry_points(group: str) -> list[str]:
@@ -123,7 +124,7 @@ def fingerprint(plan, invocation: dict[str, Any]) -> dict[str, Any] | None:
     import aobench_methods
 
     import aobench
-    from aobench.methods.registry import ENTRY_POINT_GROUP, PLUGIN_PATH_ENV, plugin_folders
+    from aobench.methods.registry import ENTRY_POINT_GROUP, PLUGIN_PATH_ENV
     from aobench.provenance import versions
 
     if plan.path is None or _entry_points(ENTRY_POINT_GROUP):  # entry points' code lies outside any folder here
@@ -141,11 +142,12 @@ def fingerprint(plan, invocation: dict[str, Any]) -> dict[str, Any] | None:
                 absent.append(str(candidate))
     env_value = os.environ.get(PLUGIN_PATH_ENV)
     folders = [Path(aobench.__file__).parent, Path(aobench_methods.__file__).resolve().parent]
-    for path in (*plan.plugin_paths, *(p for p in (env_value or "").split(os.pathsep) if p)):
-        folders.extend(plugin_folders(Path(path)))
+    # each plugin path whole (a folder of plugin folders: one added beside the others counts too)
+    folders += [Path(p) for p in (*plan.plugin_paths, *(env_value or "").split(os.pathsep)) if p]
     return {
         "format": FORMAT,
-        "key": _record_key(invocation, hashlib.sha256(raw).hexdigest()),
+        "key": _record_key(invocation),
+        "experiment_sha256": hashlib.sha256(raw).hexdigest(),
         "invocation": invocation,
         "output": str(plan.output),
         "experiment": plan.name,
@@ -216,11 +218,13 @@ def replay(
     if output is None:
         return None
     invocation = replay_invocation(source, out, executor)
-    key = _record_key(invocation, hashlib.sha256(raw).hexdigest())
+    key = _record_key(invocation)
     store = ArtifactStore(output / ".store")
     stem = os.path.join(store.root, KIND, key[:2], key)
     record = _read_record(stem + ".json", key)
     if record is None or record["output"] != str(output):
+        return None
+    if record["experiment_sha256"] != hashlib.sha256(raw).hexdigest():
         return None
     from aobench.runtime.gl import RendererProbe
 

@@ -308,7 +308,9 @@ def run(
     address: str | None = None,
     report: bool = False,
 ) -> RunResult:
-    """Run an experiment (a YAML path or a dict in the same format); the results table and the run folder.
+    """Plan and run an experiment (a YAML path or a dict in the same format); the results table and the
+    run folder. Never replays (:func:`aobench.experiment.run` does, when it can), and leaves the
+    replay record of a complete run from a file (aobench/experiment/replay.py).
 
     Everything is validated before anything renders. Artifacts are keyed by the content of their
     inputs, so a rerun computes only what changed; ``force`` recomputes everything the run needs
@@ -489,7 +491,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
 
 
 def _manifest_start(plan: Plan, executor_name: str, force: bool) -> dict[str, Any]:
-    """The manifest's fields known before anything runs, but for the run's identity (_run_identity)."""
+    """The manifest's fields known before anything runs, but for the run's identity (run_identity)."""
     return {
         "experiment": plan.name,
         "status": "running",
@@ -560,6 +562,8 @@ def _record_replay(plan: Plan, fingerprint: dict[str, Any]) -> None:
         replay.write_record(plan, fingerprint, manifest, rows, path_summaries(plan, rows), images.copies, reads)
     except UserError as exc:  # a full disk: the run is complete, only its replay is missing
         print(f"aobench: warning: no replay record: {exc}", file=sys.stderr)
+    except (KeyboardInterrupt, _Stop):  # the record is written last, whole or not at all
+        print("aobench: interrupted writing the replay record; the run is complete", file=sys.stderr)
 
 
 def calibration_summary(rows: list[dict]) -> dict[str, Any]:
