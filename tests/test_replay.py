@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from aobench.experiment import run
-from aobench.experiment.replay import replay
+from aobench.experiment.replay import replay, status
 from aobench.experiment.runner import run as planned_run
 from aobench.experiment.store import ArtifactStore
 
@@ -149,17 +149,21 @@ def _edit_record(out: Path):
     return undo
 
 
+# each change, and the reason `aobench run --dry-run` gives (replay.status); None: a change only
+# reading the store's entries shows, which a dry run does not do
 CHANGES = {
-    "the experiment file": lambda path, out: _append(path),
-    "a scene file": lambda path, out: _append(path.parent / "groove.yaml"),
-    "a mesh": lambda path, out: _append(path.parent / "meshes" / "bunny.off", b"\n"),
-    "a run's score recomputed": lambda path, out: _rewrite_metric(out),
-    "a run's arrays flipped": lambda path, out: _flip(_store_file(out, "run", ".npz")),
-    "a reference's preview flipped": lambda path, out: _flip(_store_file(out, "reference", ".png")),
-    "a G-buffer removed (counted only)": lambda path, out: _remove(_store_file(out, "gbuffer", ".json")),
-    "the record edited": lambda path, out: _edit_record(out),
-    "the record's results flipped": lambda path, out: _flip(_store_file(out, "replay", ".results.parquet")),
+    "the experiment file": (lambda path, out: _append(path), "exp.yaml changed since the record"),
+    "a scene file": (lambda path, out: _append(path.parent / "groove.yaml"), "groove.yaml changed"),
+    "a mesh": (lambda path, out: _append(path.parent / "meshes" / "bunny.off", b"\n"), "bunny.off changed"),
+    "a mesh removed": (lambda path, out: _remove(path.parent / "meshes" / "bunny.off"), "bunny.off is missing"),
+    "the record edited": (lambda path, out: _edit_record(out), "no replay record of this command"),
+    "a run's score recomputed": (lambda path, out: _rewrite_metric(out), None),
+    "a run's arrays flipped": (lambda path, out: _flip(_store_file(out, "run", ".npz")), None),
+    "a reference's preview flipped": (lambda path, out: _flip(_store_file(out, "reference", ".png")), None),
+    "a G-buffer removed (counted only)": (lambda path, out: _remove(_store_file(out, "gbuffer", ".json")), None),
+    "the record's results flipped": (lambda path, out: _flip(_store_file(out, "replay", ".results.parquet")), None),
 }
+CURRENT = "replayed from its record"
 
 
 @pytest.mark.parametrize("change", CHANGES)
@@ -167,8 +171,11 @@ def test_a_changed_input_is_not_replayed(cold, change, capsys):
     path, out = cold
     assert replay(path) is not None  # replayable before the change
     shutil.copytree(out / ".store", out.parent / "store-before", dirs_exist_ok=True)
-    undo = CHANGES[change](path, out)
+    make, reason = CHANGES[change]
+    undo = make(path, out)
     try:
+        assert status(path).startswith("not replayed: ") if reason else status(path).startswith(CURRENT)
+        assert reason is None or reason in status(path)
         assert replay(path) is None
     finally:
         undo()
@@ -176,6 +183,7 @@ def test_a_changed_input_is_not_replayed(cold, change, capsys):
         shutil.rmtree(out / ".store")
         shutil.copytree(out.parent / "store-before", out / ".store")
         shutil.rmtree(out.parent / "store-before")
+    assert status(path).startswith(CURRENT)
     assert replay(path) is not None  # and replayable again once it is undone
 
 
@@ -188,13 +196,13 @@ def test_other_commands_environments_and_versions_are_not_replayed(cold, monkeyp
     assert replay(str(path.relative_to(path.parent.parent))) is None
     monkeypatch.chdir(ROOT)
     monkeypatch.setenv("AOBENCH_PLUGIN_PATH", str(tmp_path))
-    assert replay(path) is None
+    assert replay(path) is None and "AOBENCH_PLUGIN_PATH is " in status(path)
     monkeypatch.delenv("AOBENCH_PLUGIN_PATH")
     from aobench import provenance
 
     real = provenance.versions()
     monkeypatch.setattr(provenance, "versions", lambda: {**real, "numpy": "0.0"})
-    assert replay(path) is None
+    assert replay(path) is None and f"installed versions changed (numpy {real['numpy']} -> 0.0)" in status(path)
     monkeypatch.undo()
     assert replay(path) is not None
     assert not run(path, force=True).replayed  # --force always plans and recomputes
@@ -211,7 +219,7 @@ def test_a_new_file_beside_a_bare_scene_name_is_not_replayed(tmp_path):
     run(path)
     assert replay(path) is not None
     (tmp_path / "groove").write_text("name: other\n")
-    assert replay(path) is None
+    assert replay(path) is None and "groove appeared (a bare scene name finds it now)" in status(path)
 
 
 def test_the_command_line_replays_without_numpy_or_pydantic(cold):
@@ -311,9 +319,23 @@ def test_a_plugin_folder_edited_or_added_to_is_not_replayed(tmp_path):
     assert replay(path) is not None
     shader = tmp_path / "plugins" / "mine" / "mine.frag.glsl"
     undo = _append(shader, b"\n// an edit\n")
-    assert replay(path) is None
+    assert replay(path) is None and f"a file under {tmp_path / 'plugins'} changed" in status(path)
     undo()
     assert replay(path) is not None
     (tmp_path / "plugins" / "other").mkdir()
     (tmp_path / "plugins" / "other" / "__init__.py").write_text("")
     assert replay(path) is None
+
+
+def test_a_dry_run_says_whether_the_run_would_be_replayed(cold, capsys):
+    from aobench.cli import main
+
+    path, _ = cold
+    assert main(["run", str(path), "--dry-run"]) == 0
+    assert f"  replay: {CURRENT}" in capsys.readouterr().out
+    undo = _append(path.parent / "groove.yaml")
+    try:
+        assert main(["run", str(path), "--dry-run"]) == 0
+        assert f"  replay: not replayed: {path.parent / 'groove.yaml'} changed" in capsys.readouterr().out
+    finally:
+        undo()

@@ -200,48 +200,81 @@ def write_record(plan, fingerprint, manifest, rows, path_rows, copies, reads) ->
 # ---------------------------------------------------------------- replaying one
 
 
+class _Refused(Exception):
+    """Why a command is not replayed (the message); the command is planned instead."""
+
+
 def replay(
     source: str | Path | dict, out: str | Path | None = None, executor: str | None = None, address: str | None = None
 ) -> RunResult | None:
     """The run folder of a cached rerun written from its replay record, or None when there is no
     record for this command or anything it depends on has changed (module docstring): then the caller
     plans and runs. A dict experiment, another executor than local and ``address`` are never replayed."""
-    if isinstance(source, dict) or executor not in (None, "local") or address:
-        return None
     t_start = time.perf_counter()
-    path = Path(source)
     try:
-        raw = path.read_bytes()
-    except OSError:
-        return None  # the planner says why
-    output = _output(path, raw, out)
-    if output is None:
-        return None
-    invocation = replay_invocation(source, out, executor)
-    key = _record_key(invocation)
-    store = ArtifactStore(output / ".store")
-    stem = os.path.join(store.root, KIND, key[:2], key)
-    record = _read_record(stem + ".json", key)
-    if record is None or record["output"] != str(output):
-        return None
-    if record["experiment_sha256"] != hashlib.sha256(raw).hexdigest():
+        record, store, stem, output = _find_record(source, out, executor, address)
+    except _Refused:
         return None
     from aobench.runtime.gl import RendererProbe
 
     probe = RendererProbe()  # a GL context in a thread meanwhile: the renderer names the keys
     try:
-        if not _inputs_unchanged(record):
-            return None
-        try:
-            renderer = probe.result()
-        except Exception:  # no GL context: the planner reports it
-            return None
-        if renderer != record["environment"]["renderer"]:
-            return None
+        _check_inputs(record)
+        _check_renderer(probe, record)
         with output_lock(output):
-            return _write_run_folder(record, store, stem, output, t_start)
+            files, copies = _read_entries(record, store, stem)
+            return _write(record, files, copies, output, t_start)
+    except _Refused:
+        return None
     finally:
         probe.join()
+
+
+def status(
+    source: str | Path | dict, out: str | Path | None = None, executor: str | None = None, address: str | None = None
+) -> str:
+    """Whether the command would be replayed, or why not (``aobench run --dry-run``). The store's
+    entries are not read, since reading a damaged one removes it and a dry run changes nothing."""
+    try:
+        record, *_ = _find_record(source, out, executor, address)
+        from aobench.runtime.gl import RendererProbe
+
+        probe = RendererProbe()
+        try:
+            _check_inputs(record)
+            _check_renderer(probe, record)
+        finally:
+            probe.join()
+    except _Refused as why:
+        return f"not replayed: {why}"
+    return "replayed from its record, if the store entries it names are intact"
+
+
+def _find_record(source, out, executor, address) -> tuple[dict[str, Any], ArtifactStore, str, Path]:
+    """The command's record, its store, the record's path less its suffix and the output folder."""
+    if isinstance(source, dict):
+        raise _Refused("an experiment given as a dict is always planned")
+    if executor not in (None, "local") or address:
+        raise _Refused("the ray executor always plans")
+    path = Path(source)
+    try:
+        raw = path.read_bytes()
+    except OSError:
+        raise _Refused(f"{path} cannot be read") from None  # the planner says why
+    output = _output(path, raw, out)
+    if output is None:
+        raise _Refused(f"{path}: no plain output: key")
+    key = _record_key(replay_invocation(source, out, executor))
+    store = ArtifactStore(output / ".store")
+    stem = os.path.join(store.root, KIND, key[:2], key)
+    record = _read_record(stem + ".json", key)
+    if record is None:
+        raise _Refused(f"no replay record of this command in {store.root / KIND}")
+    if record["output"] != str(output):
+        raise _Refused(f"the record is of the output folder {record['output']}")
+    if record["experiment_sha256"] != hashlib.sha256(raw).hexdigest():
+        raise _Refused(f"{path} changed since the record")
+    return record, store, stem, output
 
 
 def _read_record(path: str, key: str) -> dict[str, Any] | None:
@@ -257,34 +290,57 @@ def _read_record(path: str, key: str) -> dict[str, Any] | None:
     return record
 
 
-def _inputs_unchanged(record: dict[str, Any]) -> bool:
-    """The files, folders, variables, versions and machine the record names are as they were."""
+def _check_inputs(record: dict[str, Any]) -> None:
+    """Refused unless the files, folders, variables, versions and machine the record names are as they were."""
     from aobench.provenance import machine, versions
 
     env = record["environment"]
-    if any(os.environ.get(name) != value for name, value in env["variables"].items()):
-        return False
-    if any(_sha256(p) != digest for p, digest in record["inputs"]):
-        return False
-    if any(os.path.isfile(p) for p in record["absent"]):
-        return False
-    if any(tree_digest(folder) != digest for folder, digest in record["trees"]):
-        return False
-    return versions() == env["versions"] and machine() == env["machine"] and not _entry_points(env["entry_point_group"])
+    for name, value in env["variables"].items():
+        if os.environ.get(name) != value:
+            raise _Refused(f"{name} is {os.environ.get(name)!r}, was {value!r}")
+    for path, digest in record["inputs"]:
+        now = _sha256(path)
+        if now != digest:
+            raise _Refused(f"{path} {'is missing' if now is None else 'changed'}")
+    for path in record["absent"]:
+        if os.path.isfile(path):
+            raise _Refused(f"{path} appeared (a bare scene name finds it now)")
+    for folder, digest in record["trees"]:
+        if tree_digest(folder) != digest:
+            raise _Refused(f"a file under {folder} changed, appeared or went")
+    now = versions()
+    if now != env["versions"]:
+        changed = ", ".join(
+            f"{k} {env['versions'].get(k)} -> {v}" for k, v in now.items() if env["versions"].get(k) != v
+        )
+        raise _Refused(f"installed versions changed ({changed})")
+    if machine() != env["machine"]:
+        raise _Refused("the machine changed")
+    if _entry_points(env["entry_point_group"]):
+        raise _Refused("a plugin is installed through an entry point")
 
 
-def _write_run_folder(record: dict[str, Any], store: ArtifactStore, stem: str, output: Path, t_start: float):
-    """Check every store entry the record lists and write the run folder from their bytes; None when
-    one is missing, damaged (the store reports and removes it) or not the entry recorded."""
+def _check_renderer(probe, record: dict[str, Any]) -> None:
+    try:
+        renderer = probe.result()
+    except Exception:  # no GL context: the planner reports it
+        raise _Refused("no GL context") from None
+    if renderer != record["environment"]["renderer"]:
+        raise _Refused(f"the GL renderer is {renderer!r}, was {record['environment']['renderer']!r}")
+
+
+def _read_entries(record: dict[str, Any], store: ArtifactStore, stem: str):
+    """Every store entry the record lists, checked (a damaged one is reported and removed by the
+    store), and the record's own files: the run folder's files as (name, bytes)."""
     entries = {}
     for kind, key, expected in record["store"]:
         if isinstance(expected, bool):
             if store.has(kind, key) != expected:
-                return None
+                raise _Refused(f"the store's {kind} entry {key[:12]} {'went' if expected else 'appeared'}")
             continue
         entry = store.get(kind, key, decode=False, known=expected)
         if entry is None or entry.digest != expected:
-            return None
+            raise _Refused(f"the store's {kind} entry {key[:12]} {'is missing' if entry is None else 'changed'}")
         entries[(kind, key)] = entry
     files = {}
     for name, digest in record["files"].items():
@@ -292,18 +348,18 @@ def _write_run_folder(record: dict[str, Any], store: ArtifactStore, stem: str, o
             with open(f"{stem}.{name}", "rb") as fh:
                 data = fh.read()
         except OSError:
-            return None
+            raise _Refused(f"the record's {name} is missing") from None
         if hashlib.sha256(data).hexdigest() != digest:
-            return None
+            raise _Refused(f"the record's {name} changed")
         files[name] = data
     copies = []
     for kind, key, suffix, name in record["copies"]:
-        entry = entries.get((kind, key))
-        data = None if entry is None else (entry.npz if suffix == ".npz" else entry.preview)
+        entry = entries[(kind, key)]  # every copied entry was read above
+        data = entry.npz if suffix == ".npz" else entry.preview
         if data is None:
-            return None
+            raise _Refused(f"the store's {kind} entry {key[:12]} has no {suffix}")
         copies.append((name, data))
-    return _write(record, files, copies, output, t_start)
+    return files, copies
 
 
 def _write(record, files, copies, output: Path, t_start: float) -> RunResult:

@@ -323,6 +323,7 @@ def run(
     plan = make_plan(source, out)
     if dry_run:
         print_plan(plan)
+        print(f"  replay: {replay.status(source, out, executor, address)}")
         return RunResult(None)
     label = str(plan.path) if plan.path else "<experiment>"
     try:
