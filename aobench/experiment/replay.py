@@ -58,7 +58,7 @@ def replay_invocation(source: str | Path, out: str | Path | None, executor: str 
 def _sha256(path: str | Path) -> str | None:
     try:
         with open(path, "rb") as fh:
-            return hashlib.file_digest(fh, "sha256").hexdigest()
+            return hashlib.sha256(fh.read()).hexdigest()  # hashlib.file_digest is Python 3.11's
     except OSError:
         return None
 
