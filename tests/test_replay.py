@@ -339,3 +339,30 @@ def test_a_dry_run_says_whether_the_run_would_be_replayed(cold, capsys):
         assert f"  replay: not replayed: {path.parent / 'groove.yaml'} changed" in capsys.readouterr().out
     finally:
         undo()
+
+
+def test_a_replay_stopped_midway_keeps_its_folder_marked_interrupted(cold, monkeypatch):
+    """Ctrl-C while a replay copies (here: raised by its 5th file write) leaves the run folder with a
+    manifest saying interrupted and exit code 130, as a planned run's (README "Interrupts")."""
+    from aobench.experiment import replay as replay_module
+    from aobench.experiment.output_folder import RunInterrupted
+
+    path, _ = cold
+    writes = []
+    real = replay_module.atomic_write
+
+    def interrupted(target, write):
+        writes.append(target)
+        if len(writes) == 5:
+            raise KeyboardInterrupt
+        return real(target, write)
+
+    monkeypatch.setattr(replay_module, "atomic_write", interrupted)
+    with pytest.raises(RunInterrupted) as stopped:
+        replay(path)
+    assert stopped.value.exit_code == 130
+    run_dir = Path(writes[0]).parent.parent.parent  # images/<view>/<file>
+    manifest = _manifest(run_dir)
+    assert manifest["status"] == "interrupted" and manifest["replayed"] is True
+    monkeypatch.undo()
+    assert run(path).replayed  # the next rerun replays whole

@@ -1,5 +1,5 @@
-"""The output folder: its default, its lock (one run at a time, README "Execution") and the names of
-the run folders made in it."""
+"""The output folder: its default, its lock (one run at a time, README "Execution"), the names of
+the run folders made in it, and how a run in it is stopped (README "Interrupts")."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from typing import Any
 
 from aobench.errors import UserError
 
+EXIT_INTERRUPTED = 130
 DEFAULT_OUTPUT = "results"  # an experiment file's output: key when it has none (README, "Experiment files")
 
 
@@ -72,3 +73,33 @@ def output_lock(output: Path):
         yield
     finally:
         fh.close()
+
+
+class RunInterrupted(UserError):
+    """SIGINT or SIGTERM stopped the run; what finished is in the run folder."""
+
+    exit_code = EXIT_INTERRUPTED
+
+
+class Stop(BaseException):
+    """Raised by the SIGTERM handler (BaseException, like KeyboardInterrupt, so no ``except
+    Exception`` on the way swallows it)."""
+
+
+@contextmanager
+def stop_on_sigterm():
+    """SIGTERM ends a run as Ctrl-C does: cleanly, with the manifest saying so."""
+    import signal
+    import threading
+
+    def stop(signum, frame):
+        raise Stop()
+
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -32,7 +32,15 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from aobench.experiment.output_folder import DEFAULT_OUTPUT, new_run_folder, output_lock, run_identity
+from aobench.experiment.output_folder import (
+    DEFAULT_OUTPUT,
+    RunInterrupted,
+    Stop,
+    new_run_folder,
+    output_lock,
+    run_identity,
+    stop_on_sigterm,
+)
 from aobench.experiment.result import RunResult
 from aobench.experiment.store import ArtifactStore, content_key
 from aobench.fileio import atomic_write
@@ -221,7 +229,7 @@ def replay(
     try:
         _check_inputs(record)
         _check_renderer(probe, record)
-        with output_lock(output):
+        with output_lock(output), stop_on_sigterm():
             files, copies = _read_entries(record, store, stem)
             return _write(record, files, copies, output, t_start)
     except _Refused:
@@ -363,27 +371,35 @@ def _read_entries(record: dict[str, Any], store: ArtifactStore, stem: str):
 
 
 def _write(record, files, copies, output: Path, t_start: float) -> RunResult:
+    """The run folder from the record's files and the entries' bytes; a run stopped meanwhile (Ctrl-C,
+    SIGTERM) keeps its folder with a manifest that says so, as a planned run's does (README "Interrupts")."""
     from aobench.provenance import load_average
     from aobench.results.folder import write_manifest
 
     run_id, run_dir = new_run_folder(output, record["experiment"])
     manifest = {**record["manifest"], **run_identity(run_id), "status": "running", "replayed": True}
     write_manifest(run_dir, manifest)
-    folders: dict[str, Path] = {}
-    for name, data in copies:
-        parent, _, leaf = name.rpartition("/")
-        if parent not in folders:
-            folders[parent] = contained(run_dir, run_dir / parent)
-        atomic_write(os.path.join(folders[parent], leaf), lambda fh, data=data: fh.write(data))
-    for name, data in files.items():
-        atomic_write(run_dir / name, lambda fh, data=data: fh.write(data))
+    status = record["manifest"]["status"]
+    try:
+        folders: dict[str, Path] = {}
+        for name, data in copies:
+            parent, _, leaf = name.rpartition("/")
+            if parent not in folders:
+                folders[parent] = contained(run_dir, run_dir / parent)
+            atomic_write(os.path.join(folders[parent], leaf), lambda fh, data=data: fh.write(data))
+        for name, data in files.items():
+            atomic_write(run_dir / name, lambda fh, data=data: fh.write(data))
+    except (KeyboardInterrupt, Stop):
+        status = "interrupted"
     manifest.update(
         {
-            "status": record["manifest"]["status"],
+            "status": status,
             "finished": datetime.now(timezone.utc).isoformat(),
             "wall_time_s": time.perf_counter() - t_start,
             "load_avg_after": load_average(),
         }
     )
     write_manifest(run_dir, manifest)
+    if status == "interrupted":
+        raise RunInterrupted(f"interrupted while {run_dir} was copied from the store; rerun to replay it whole")
     return RunResult(run_dir, record["rows"], 0, replayed=True)

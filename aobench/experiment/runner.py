@@ -13,11 +13,8 @@ from __future__ import annotations
 
 import collections
 import json
-import signal
 import sys
-import threading
 import time
-from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -25,7 +22,14 @@ from typing import Any
 from aobench import __version__
 from aobench.errors import UserError
 from aobench.experiment import replay
-from aobench.experiment.output_folder import new_run_folder, output_lock, run_identity
+from aobench.experiment.output_folder import (
+    RunInterrupted,
+    Stop,
+    new_run_folder,
+    output_lock,
+    run_identity,
+    stop_on_sigterm,
+)
 from aobench.experiment.plan import MethodJob, Plan, ReferenceJob, make_plan
 from aobench.experiment.progress import Progress as _Progress
 from aobench.experiment.result import RunResult
@@ -44,18 +48,6 @@ from aobench.results import (
 from aobench.results.contract import params_json
 
 EXIT_FAILED_ROWS = 3  # `aobench run` completed, but some rows failed (README, "Exit codes")
-EXIT_INTERRUPTED = 130
-
-
-class RunInterrupted(UserError):
-    """SIGINT or SIGTERM stopped the run; what finished is in the run folder."""
-
-    exit_code = EXIT_INTERRUPTED
-
-
-class _Stop(BaseException):
-    """Raised by the SIGTERM handler (BaseException, like KeyboardInterrupt, so no ``except
-    Exception`` on the way swallows it)."""
 
 
 # ---------------------------------------------------------------- tasks and rows
@@ -258,23 +250,6 @@ def _definition_name(kind: str, d, plan: Plan) -> str:
     return kind if d == plan.definition else f"{kind}-r{d.radius:g}-{d.falloff}-{d.weighting}"
 
 
-@contextmanager
-def _stop_on_sigterm():
-    """SIGTERM ends a run as Ctrl-C does: cleanly, with the manifest saying so."""
-
-    def stop(signum, frame):
-        raise _Stop()
-
-    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 # ---------------------------------------------------------------- executors
 
 
@@ -335,7 +310,7 @@ def run(
     fingerprint = (
         None if isinstance(source, dict) else replay.fingerprint(plan, replay.replay_invocation(source, out, executor))
     )
-    with output_lock(plan.output), _stop_on_sigterm():
+    with output_lock(plan.output), stop_on_sigterm():
         result = _run(plan, force, progress, executor, address, fingerprint)
     if report:
         _write_report(result.run_dir, progress)
@@ -463,7 +438,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
             write_manifest(run_dir, manifest)
         execute(plan, pool, plan.references, plan.runs, done, fresh_after=fresh_after, run_dir=run_dir,
                 on_row=log.append, bar=bar)  # fmt: skip
-    except (KeyboardInterrupt, _Stop):
+    except (KeyboardInterrupt, Stop):
         status = "interrupted"
     except UserError as exc:  # the worker cannot start, the disk is full: keep what finished, say why
         status, fault = "failed", exc
@@ -563,7 +538,7 @@ def _record_replay(plan: Plan, fingerprint: dict[str, Any]) -> None:
         replay.write_record(plan, fingerprint, manifest, rows, path_summaries(plan, rows), images.copies, reads)
     except UserError as exc:  # a full disk: the run is complete, only its replay is missing
         print(f"aobench: warning: no replay record: {exc}", file=sys.stderr)
-    except (KeyboardInterrupt, _Stop):  # the record is written last, whole or not at all
+    except (KeyboardInterrupt, Stop):  # the record is written last, whole or not at all
         print("aobench: interrupted writing the replay record; the run is complete", file=sys.stderr)
 
 

@@ -60,8 +60,9 @@ def tune(
     override it. ``output`` overrides the experiment's output folder (its store), as ``aobench run
     --out`` does. Writes the study's folder ``out`` (default ``<output>/<experiment>/tune-<method>``), with
     its report unless ``report`` is false (a script that wants only the tables)."""
+    from aobench.experiment.output_folder import RunInterrupted, Stop, output_lock, stop_on_sigterm
     from aobench.experiment.plan import load_experiment, make_plan
-    from aobench.experiment.runner import RunInterrupted, _Stop, _stop_on_sigterm, make_executor, output_lock
+    from aobench.experiment.runner import make_executor
     from aobench.experiment.schema import SplitSpec
     from aobench.methods import discover
     from aobench.metrics import METRIC_COLUMNS
@@ -86,7 +87,7 @@ def tune(
     check_output_dir(folder, "--out")
 
     t0 = time.perf_counter()
-    with output_lock(plan.output), _stop_on_sigterm():
+    with output_lock(plan.output), stop_on_sigterm():
         pool = make_executor("local", str(plan.store.root), [str(p) for p in plan.plugin_paths])
         try:
             evaluator = Evaluator(
@@ -97,7 +98,7 @@ def tune(
             with warnings.catch_warnings():  # Optuna's notes on its own experimental features are not ours
                 warnings.simplefilter("ignore", _experimental_warning())
                 study, records = _optimise(evaluator, space, defaults, budgets, n_trials, settings, progress)
-        except (KeyboardInterrupt, _Stop):
+        except (KeyboardInterrupt, Stop):
             raise RunInterrupted(
                 f"interrupted; the trials finished so far are in the store, so running the study again resumes "
                 f"where it stopped ({plan.store.root})"
