@@ -19,7 +19,8 @@ environment has it and with byte code kept under a temporary PYTHONPYCACHEPREFIX
 without that variable does after its first run), interleaved.
 
 `--baseline-src DIR`: also time the cached rerun of another source tree's `aobench` package (e.g.
-`git archive <commit> aobench methods | tar -x -C DIR`, with `ln -s methods DIR/aobench_methods`),
+`git archive <commit> aobench methods scenes | tar -x -C DIR`, with `ln -s methods DIR/aobench_methods`;
+its shipped scenes are found beside its package),
 interleaved with this one, so a speed-up is measured under the same load. The baseline has its own
 output folder, filled by one cold run first (its keys may differ from this code's). The report's
 time is printed at the end (`aobench report` of the cold run), unless `--no-report`.

@@ -366,3 +366,25 @@ def test_a_replay_stopped_midway_keeps_its_folder_marked_interrupted(cold, monke
     assert manifest["status"] == "interrupted" and manifest["replayed"] is True
     monkeypatch.undo()
     assert run(path).replayed  # the next rerun replays whole
+
+
+def test_a_temporal_run_replays_its_paths_table(tmp_path):
+    """A camera path through a temporal pass: the replay writes paths.parquet (the per-path summary)
+    and every other file as the planned cached rerun does."""
+    import yaml
+
+    from tests.test_temporal import _experiment as temporal_experiment
+    from tests.test_temporal import _path_scene
+
+    methods = [{"name": "hbao", "params": {"directions": 2, "steps": 2, "jitter": "spatiotemporal"},
+                "post": [{"name": "temporal", "params": {"alpha": 0.2}}]}]  # fmt: skip
+    spec = temporal_experiment(_path_scene(tmp_path), tmp_path / "out", methods, cameras=("turn",))
+    spec["reference"].update({"target_stderr": 0.02, "max_spp": 64})
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    assert run(path).failures == 0
+    planned, replayed = planned_run(path), run(path)
+    assert replayed.replayed and not planned.replayed
+    a, b = _files(planned.run_dir), _files(replayed.run_dir)
+    assert "paths.parquet" in a and sorted(a) == sorted(b)
+    assert all(a[name] == b[name] for name in a if name != "manifest.json")
