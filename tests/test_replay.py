@@ -388,3 +388,25 @@ def test_a_temporal_run_replays_its_paths_table(tmp_path):
     a, b = _files(planned.run_dir), _files(replayed.run_dir)
     assert "paths.parquet" in a and sorted(a) == sorted(b)
     assert all(a[name] == b[name] for name in a if name != "manifest.json")
+
+
+def test_a_forced_mitsuba_variant_keys_what_mitsuba_computes(cold, monkeypatch):
+    """AOBENCH_MITSUBA_VARIANT chooses what computes the references and the path tracer's runs, so it
+    is in their keys (and a replay checks it); GL methods' runs keep theirs, and with the variable
+    unset no key changes."""
+    from aobench.experiment import make_plan
+
+    path, _ = cold
+    spec = {
+        "name": "variant",
+        "scenes": [{"path": str(ROOT / "scenes" / "groove.yaml"), "resolution": [24, 18]}],
+        "methods": [{"name": "hbao"}, {"name": "pathtraced", "params": {"spp": 4}}],
+    }
+    monkeypatch.delenv("AOBENCH_MITSUBA_VARIANT", raising=False)
+    before = make_plan(spec, out=ROOT / "results" / "unused")
+    monkeypatch.setenv("AOBENCH_MITSUBA_VARIANT", "scalar_rgb")
+    after = make_plan(spec, out=ROOT / "results" / "unused")
+    assert [r.key for r in before.references] != [r.key for r in after.references]
+    keys = {job.method: job.key for job in before.runs}, {job.method: job.key for job in after.runs}
+    assert keys[0]["hbao"] == keys[1]["hbao"] and keys[0]["pathtraced"] != keys[1]["pathtraced"]
+    assert replay(path) is None and "AOBENCH_MITSUBA_VARIANT is 'scalar_rgb', was None" in status(path)

@@ -23,6 +23,7 @@ from aobench.experiment.store import ArtifactStore, content_key
 from aobench.gbuffer import CHANNELS
 from aobench.provenance import machine, versions
 from aobench.results import view_folder
+from aobench.runtime.mitsuba_variant import VARIANT_ENV
 from aobench.scene import Camera, Scene, load_scene, parse_yaml
 
 PACKAGE = Path(__file__).resolve().parent.parent
@@ -305,6 +306,10 @@ def _make_plan(source, out, renderer_of, methods) -> Plan:
 
     renderer = renderer_of()
     env = {"versions": versions(), "machine": machine(), "renderer": renderer}
+    # a Mitsuba variant forced by the environment keys what Mitsuba computes (references, height-field
+    # references, Mitsuba methods); the variant picked by default goes with the machine and versions
+    forced_variant = os.environ.get(VARIANT_ENV)
+    variant_part = [{"mitsuba_variant": forced_variant}] if forced_variant else []
 
     gbuffers, references, runs = [], [], []
     heightfields: dict[str, dict[str, Any]] = {}  # reference key: the height-field reference traced with it
@@ -349,6 +354,7 @@ def _make_plan(source, out, renderer_of, methods) -> Plan:
                     code_hash("reference", "mitsuba", "scene"),
                     versions()["mitsuba"],
                     versions()["drjit"],
+                    *variant_part,
                 ),
             )
             if not any(other.key == job.key for other in references):
@@ -364,7 +370,13 @@ def _make_plan(source, out, renderer_of, methods) -> Plan:
                 hf_spec = spec.reference.model_dump(exclude={"time_limit_s"})
                 hf = {
                     "key": content_key(
-                        "heightfield", g.key, definition.as_dict(), hf_spec, code_hash("reference"), versions()["drjit"]
+                        "heightfield",
+                        g.key,
+                        definition.as_dict(),
+                        hf_spec,
+                        code_hash("reference"),
+                        versions()["drjit"],
+                        *variant_part,
                     ),
                     "thickness": spec.reference.heightfield.thickness,
                     "border": spec.reference.heightfield.border,
@@ -380,6 +392,8 @@ def _make_plan(source, out, renderer_of, methods) -> Plan:
                     # a bare method's key has no post part, so adding post passes elsewhere changes nothing
                     method_part = (cls.name, source_hash(cls), code_hash("methods", "glsl"), setting.params)
                     common = (definition.as_dict(), g.key, spec.timing.measured(), env)
+                    if cls.backend == "mitsuba":
+                        common += tuple(variant_part)
                     post_part = [(c.name, source_hash(c), p) for c, p in setting.post]
                     chain = previous = None
                     if (

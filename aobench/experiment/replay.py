@@ -11,7 +11,8 @@ everything that run folder depends on:
 - the bytes of every file of the aobench package, of the built-in methods and of every plugin
   folder (``plugin_paths`` and ``AOBENCH_PLUGIN_PATH``), and that no plugin is installed through an
   entry point;
-- the installed versions, the machine and the GL renderer the store keys name;
+- the installed versions, the machine, the GL renderer and a forced Mitsuba variant, which the store
+  keys name;
 - the SHA-256 of every store entry the cached rerun reads (each entry's JSON holds the checksums of
   its arrays and preview), and which entries it only counts.
 
@@ -134,6 +135,7 @@ def fingerprint(plan, invocation: dict[str, Any]) -> dict[str, Any] | None:
     import aobench
     from aobench.methods.registry import ENTRY_POINT_GROUP, PLUGIN_PATH_ENV
     from aobench.provenance import versions
+    from aobench.runtime.mitsuba_variant import VARIANT_ENV
 
     if plan.path is None or _entry_points(ENTRY_POINT_GROUP):  # entry points' code lies outside any folder here
         return None
@@ -163,7 +165,7 @@ def fingerprint(plan, invocation: dict[str, Any]) -> dict[str, Any] | None:
         "absent": sorted(set(absent)),
         "trees": sorted({str(f.resolve()): tree_digest(f) for f in folders}.items()),
         "environment": {
-            "variables": {PLUGIN_PATH_ENV: env_value},
+            "variables": {PLUGIN_PATH_ENV: env_value, VARIANT_ENV: os.environ.get(VARIANT_ENV)},
             "entry_point_group": ENTRY_POINT_GROUP,  # none installed
             "versions": versions(),
             "machine": plan.environment["machine"],

@@ -10,6 +10,7 @@ from aobench.errors import EnvironmentError_
 from aobench.runtime.llvm import INSTALL_HINT, MIN_LLVM_MAJOR, find_libllvm, llvm_major
 
 PREFERRED = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
+VARIANT_ENV = "AOBENCH_MITSUBA_VARIANT"  # forces a variant (README "The AO definition and the ground truth")
 
 
 class SlowVariantWarning(UserWarning):
@@ -45,7 +46,7 @@ def select_mitsuba_variant(allow_scalar: bool = False) -> str:
     error (drjit would otherwise abort the process) unless ``allow_scalar`` is true, in
     which case it falls back to ``scalar_rgb`` with a :class:`SlowVariantWarning`.
     """
-    forced = os.environ.get("AOBENCH_MITSUBA_VARIANT")
+    forced = os.environ.get(VARIANT_ENV)
     have_llvm = _ensure_llvm_path(allow_scalar or (forced or "").startswith("scalar"))
 
     import drjit as dr
@@ -55,7 +56,7 @@ def select_mitsuba_variant(allow_scalar: bool = False) -> str:
     if forced:
         if forced not in available:
             raise EnvironmentError_(
-                f"AOBENCH_MITSUBA_VARIANT={forced} is not in this Mitsuba build ({sorted(available)})"
+                f"{VARIANT_ENV}={forced} is not in this Mitsuba build ({sorted(available)})"
             )
         mi.set_variant(forced)
         return forced
