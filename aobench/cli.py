@@ -460,6 +460,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     if not args.quiet:
         print_summary(result.table)
+        if result.replayed:  # README "A cached rerun is replayed"
+            print(f"replayed: all {result.rows} rows from the store, nothing planned or run (--force recomputes)")
     print(f"results: {result.run_dir / 'results.parquet'}")
     report = result.run_dir / "report.html"  # written by run() (aobench.report.report_run)
     if not args.no_report and not args.quiet and report.is_file():

@@ -236,6 +236,10 @@ def test_the_command_line_replays_without_numpy_or_pydantic(cold):
     assert r.returncode == 0, r.stderr
     results, imported = r.stdout.splitlines()
     assert imported == "[]"
+    shown = subprocess.run(
+        [sys.executable, "-m", "aobench", "run", str(path), "--no-report"], capture_output=True, text=True, timeout=120
+    )
+    assert shown.returncode == 0 and "replayed: all 6 rows from the store" in shown.stdout
     run_dir = Path(results.removeprefix("results: ")).parent
     assert _manifest(run_dir)["replayed"] is True
 
