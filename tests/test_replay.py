@@ -56,6 +56,8 @@ def cold(tmp_path_factory):
     path = _experiment(folder)
     result = run(path)
     assert not result.replayed and result.failures == 0
+    (record,) = (folder / "out" / ".store" / "replay").rglob("*.json")
+    shutil.copy(record, folder / "cold-record.json")  # for the test that compares it with a rerun's
     return path, folder / "out"
 
 
@@ -86,15 +88,13 @@ def test_a_replay_writes_what_a_planned_cached_rerun_writes(cold):
     assert replayed.table["cache_hit"].all() and len(replayed.table) == 6
 
 
-def test_a_cold_runs_record_is_the_planned_reruns(cold, tmp_path):
-    """The record a cold run writes (its cached rerun found over the store) and the one a cached
-    rerun writes are the same record."""
+def test_a_cold_runs_record_is_the_planned_reruns(cold):
+    """The record a cold run writes (its cached rerun found over the store) and the one a planned
+    cached rerun writes are the same record."""
     path, out = cold
-    records = sorted((out / ".store" / "replay").rglob("*.json"))
-    assert len(records) == 1
-    before = records[0].read_bytes()
     planned_run(path)
-    assert records[0].read_bytes() == before
+    (record,) = (out / ".store" / "replay").rglob("*.json")
+    assert record.read_bytes() == (out.parent / "cold-record.json").read_bytes()
 
 
 def _undo(path: Path):
@@ -167,7 +167,7 @@ CURRENT = "replayed from its record"
 
 
 @pytest.mark.parametrize("change", CHANGES)
-def test_a_changed_input_is_not_replayed(cold, change, capsys):
+def test_a_changed_input_is_not_replayed(cold, change):
     path, out = cold
     assert replay(path) is not None  # replayable before the change
     shutil.copytree(out / ".store", out.parent / "store-before", dirs_exist_ok=True)

@@ -776,20 +776,20 @@ def test_libyaml_and_pyyaml_read_every_shipped_file_alike():
     """load_yaml parses with libyaml where PyYAML's C extension is built, and with PyYAML's Python parser
     otherwise or when libyaml refuses the text: both must give the same values for every shipped scene
     and experiment (the YAML 1.2 floats included), and a syntax error must read as the Python parser's."""
-    from aobench.scene import loader
+    from aobench import yamlio
 
-    if loader._CYamlLoader is None:
+    if yamlio._CYamlLoader is None:
         pytest.skip("PyYAML is built without libyaml here")
     files = sorted([*SCENE_DIR.glob("*.yaml"), *(ROOT / "experiments").glob("*.yaml")])
     assert len(files) > 10
     for path in files:
         text = path.read_text()
-        assert yaml.load(text, Loader=loader._CYamlLoader) == yaml.load(text, Loader=loader.YamlLoader), path
+        assert yaml.load(text, Loader=yamlio._CYamlLoader) == yaml.load(text, Loader=yamlio.YamlLoader), path
     numbers = "[1e-3, 1E5, -2e2, +.5, .5e3, 3e0, 1.5, .inf, 1_000, 0x1f, on, 2001-12-14, 1e, e5, 190:20:30.15]"
-    assert yaml.load(numbers, Loader=loader._CYamlLoader) == yaml.load(numbers, Loader=loader.YamlLoader)
+    assert yaml.load(numbers, Loader=yamlio._CYamlLoader) == yaml.load(numbers, Loader=yamlio.YamlLoader)
     bad = "a: 1\nb: [2, 3\n"
     with pytest.raises(yaml.MarkedYAMLError) as python:
-        yaml.load(bad, Loader=loader.YamlLoader)
+        yaml.load(bad, Loader=yamlio.YamlLoader)
     with pytest.raises(yaml.MarkedYAMLError) as loaded:
-        loader.load_yaml(bad)
+        yamlio.load_yaml(bad)
     assert str(loaded.value) == str(python.value)

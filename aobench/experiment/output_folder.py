@@ -33,7 +33,6 @@ def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
             continue
         (run_dir / "images").mkdir()
         return run_id, run_dir
-    raise AssertionError("unreachable")
 
 
 def run_identity(run_id: str) -> dict[str, Any]:

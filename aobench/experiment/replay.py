@@ -222,22 +222,12 @@ def replay(
     plans and runs. A dict experiment, another executor than local and ``address`` are never replayed."""
     t_start = time.perf_counter()
     try:
-        record, store, stem, output = _find_record(source, out, executor, address)
-    except _Refused:
-        return None
-    from aobench.runtime.gl import RendererProbe
-
-    probe = RendererProbe()  # a GL context in a thread meanwhile: the renderer names the keys
-    try:
-        _check_inputs(record)
-        _check_renderer(probe, record)
+        record, store, stem, output = _checked_record(source, out, executor, address)
         with output_lock(output), stop_on_sigterm():
             files, copies = _read_entries(record, store, stem)
             return _write(record, files, copies, output, t_start)
     except _Refused:
         return None
-    finally:
-        probe.join()
 
 
 def status(
@@ -246,18 +236,25 @@ def status(
     """Whether the command would be replayed, or why not (``aobench run --dry-run``). The store's
     entries are not read, since reading a damaged one removes it and a dry run changes nothing."""
     try:
-        record, *_ = _find_record(source, out, executor, address)
-        from aobench.runtime.gl import RendererProbe
-
-        probe = RendererProbe()
-        try:
-            _check_inputs(record)
-            _check_renderer(probe, record)
-        finally:
-            probe.join()
+        _checked_record(source, out, executor, address)
     except _Refused as why:
         return f"not replayed: {why}"
     return "replayed from its record, if the store entries it names are intact"
+
+
+def _checked_record(source, out, executor, address) -> tuple[dict[str, Any], ArtifactStore, str, Path]:
+    """:func:`_find_record`'s record once its inputs and the GL renderer are checked (the renderer
+    read from a GL context made in a thread meanwhile: it names the keys)."""
+    record, store, stem, output = _find_record(source, out, executor, address)
+    from aobench.runtime.gl import RendererProbe
+
+    probe = RendererProbe()
+    try:
+        _check_inputs(record)
+        _check_renderer(probe, record)
+    finally:
+        probe.join()
+    return record, store, stem, output
 
 
 def _find_record(source, out, executor, address) -> tuple[dict[str, Any], ArtifactStore, str, Path]:

@@ -21,7 +21,7 @@ from aobench.scene.meshio import MeshFileError, check_mesh_file, checked_bounds,
 from aobench.scene.messages import validation_message as _validation_message
 from aobench.scene.normals import vertex_normals, weld
 from aobench.scene.path import frame_name, path_poses
-from aobench.yamlio import YamlLoader, _CYamlLoader, load_yaml  # noqa: F401 (_CYamlLoader: tests read it here)
+from aobench.yamlio import YamlLoader, load_yaml
 
 
 @dataclass(frozen=True, eq=False)
