@@ -7,12 +7,19 @@ stage you need: :mod:`aobench.scene`, :mod:`aobench.gbuffer`, :mod:`aobench.meth
 __version__ = "0.1.0"
 
 
-def run(source, out=None, **options):
+def run(source, out=None, *, report=False, **options):
     """Run an experiment (YAML path or dict); ``(table, run_dir)``. See :func:`aobench.experiment.run`
-    (``report=False``, ``progress=None``: a bar only when stderr is a terminal, by default)."""
+    for the options (``progress=None``: a bar only when stderr is a terminal, by default). ``report``:
+    write report.md and report.html into the run folder at the end, as ``aobench run`` does unless
+    ``--no-report``; off by default here, since a script mostly wants the table (docs/cli.md, "Python API")."""
     from aobench.experiment import run as _run
 
-    return _run(source, out, **options)
+    result = _run(source, out, **options)
+    if report and result.run_dir is not None:  # this facade is the top layer: the run itself never reports
+        from aobench.report.cli import report_after_run
+
+        report_after_run(result.run_dir, options.get("progress"))
+    return result
 
 
 def load(run_dir):

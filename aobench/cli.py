@@ -334,40 +334,57 @@ def _parse_params(items: list[str]) -> dict:
     return params
 
 
+def _run_timing_default(name: str):
+    """An experiment's default for ``timing.<name>`` (warmup, rel_ci, clock): `aobench render` times
+    as `aobench run` does."""
+    from aobench.experiment.plan.schema import TimingSpec
+
+    return TimingSpec.model_fields[name].default
+
+
 def _mitsuba_variant() -> str:
     from aobench.runtime import select_mitsuba_variant
 
     return select_mitsuba_variant()
 
 
-def _render_timed(scene_path, camera, name, plugin_paths, vetting, params, definition, repeats):
-    """The GL work of ``aobench render`` (run in its time-limited child): the accessibility, every
-    run's time in ms (the first includes compilation), the G-buffer and the renderer's name."""
-    import time
-
+def _render_timed(scene_path, camera, name, plugin_paths, vetting, params, definition, protocol):
+    """The GL work of ``aobench render`` (run in its time-limited child): the accessibility, the
+    timed loop's aobench.timing.LoopTimes, the G-buffer and the renderer's name. Timed as `aobench
+    run` times a task (aobench.timing.timed_loop: warm-up, load average and calibration draw,
+    adaptive repeats, the clock choose_clock picks; docs/timing.md, "Repeats"); ``protocol`` is
+    (warmup, repeats, max_repeats, rel_ci, clock)."""
     from aobench.methods import discover, registry
     from aobench.methods.api import make_frame
     from aobench.runtime import create_gl_context, gl_renderer
     from aobench.scene import load_scene
+    from aobench.timing import CalibrationKernel, choose_clock, timed_loop
 
+    warmup, repeats, max_repeats, rel_ci, clock = protocol
     registry.adopt_vetting(vetting)
     cls = discover(plugin_paths).get(name)
     ctx = create_gl_context()
+    gl_name = gl_renderer(ctx)
+    calibration = CalibrationKernel(ctx)
     frame = make_frame(load_scene(scene_path), camera, definition, tuple(cls.channels), ctx)
-    times_ms = []
     p = cls().prepare(frame, params)
     try:
-        for _ in range(1 + repeats):
-            t0 = time.perf_counter()
-            p.execute()
-            p.finish()
-            times_ms.append((time.perf_counter() - t0) * 1e3)
+        timed = timed_loop(
+            ctx,
+            [p],
+            choose_clock(clock, cls.backend, gl_name),
+            warmup=warmup,
+            repeats=repeats,
+            max_repeats=max_repeats,
+            rel_ci=rel_ci,
+            calibration=calibration,
+        )
         accessibility = p.read()
     finally:
         p.release()
         frame.release()
-    renderer = gl_renderer(ctx) if cls.backend == "gl" else f"mitsuba {_mitsuba_variant()}"
-    return accessibility, times_ms, frame.gbuffer, renderer
+    renderer = gl_name if cls.backend == "gl" else f"mitsuba {_mitsuba_variant()}"
+    return accessibility, timed, frame.gbuffer, renderer
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -381,13 +398,18 @@ def cmd_render(args: argparse.Namespace) -> int:
     from aobench.scene import load_scene
     from aobench.scene.camera import MAX_RESOLUTION
     from aobench.timelimit import check_time_limit, run_with_time_limit
-    from aobench.timing import timing_stats
 
     out = Path(args.out)
     if out.suffix not in (".npz", ".png"):
         raise UserError(f"--out must name a .npz or .png file, got {out}")
     if args.repeats < 1:
         raise UserError(f"--repeats must be >= 1, got {args.repeats}")
+    max_repeats = args.repeats if args.max_repeats is None else args.max_repeats
+    if max_repeats < args.repeats:
+        raise UserError(f"--max-repeats must be >= --repeats ({args.repeats}), got {max_repeats}")
+    rel_ci = _run_timing_default("rel_ci") if args.rel_ci is None else args.rel_ci
+    if not 0 < rel_ci <= 1:
+        raise UserError(f"--rel-ci must be in (0, 1], got {rel_ci:g}")
     if args.resolution and not all(1 <= n <= MAX_RESOLUTION for n in args.resolution):
         raise UserError(f"--resolution W H must each be 1..{MAX_RESOLUTION}, got {' '.join(map(str, args.resolution))}")
     check_output_file(out, "--out")
@@ -403,10 +425,13 @@ def cmd_render(args: argparse.Namespace) -> int:
         camera = dataclasses.replace(camera, resolution=tuple(args.resolution))
     limit = check_time_limit(args.time_limit)
     work = (str(scene.path), camera, args.method, args.plugin_path, registry.vetting_state(), params, definition)
-    accessibility, times_ms, gbuffer, renderer = run_with_time_limit(
-        _render_timed, (*work, args.repeats), limit, f"method {cls.name!r}"
+    # the compiling run is the run's warm-up: `aobench run`'s default of one (timing.warmup)
+    protocol = (_run_timing_default("warmup"), args.repeats, max_repeats, rel_ci, _run_timing_default("clock"))
+    accessibility, timed, gbuffer, renderer = run_with_time_limit(
+        _render_timed, (*work, protocol), limit, f"method {cls.name!r}"
     )
-    stats = timing_stats(times_ms[1:])
+    times_ms, stats = timed.times_ms, timed.stats()
+    first_ms = timed.warmup_ms[0] if timed.warmup_ms else float("nan")
     meta = {
         "method": cls.name,
         "params": params,
@@ -417,11 +442,16 @@ def cmd_render(args: argparse.Namespace) -> int:
         "time_ms": stats["time_ms_median"],
         "time_ms_iqr": stats["time_ms_iqr"],
         "time_ms_min": stats["time_ms_min"],
-        "time_ms_max": max(times_ms[1:]),
-        "times_ms": times_ms[1:],
-        "first_time_ms": times_ms[0],
+        "time_ms_max": max(times_ms),
+        "time_ms_ci_low": stats["time_ms_ci_low"],
+        "time_ms_ci_high": stats["time_ms_ci_high"],
+        "repeats": stats["repeats"],
+        "times_ms": times_ms,
+        "first_time_ms": first_ms,
         "gbuffer_time_ms": gbuffer.time_ms,
-        "clock": "wall_finish" if cls.backend == "gl" else "wall",
+        "load_avg": timed.load_avg,
+        "calibration_ms": timed.calibration_ms,
+        "clock": timed.clock,
         "renderer": renderer,
         "backend": cls.backend,
     }
@@ -430,9 +460,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     shown = ", ".join(f"{k}={v}" for k, v in params.items())
     print(
         f"{cls.name} ({shown}) on {scene.name}/{camera.name} {camera.width}x{camera.height}: "
-        f"{meta['time_ms']:.2f} ms median of {args.repeats} timed run{'s' if args.repeats > 1 else ''} "
+        f"{meta['time_ms']:.2f} ms median of {len(times_ms)} timed run{'s' if len(times_ms) > 1 else ''} "
         f"(IQR {meta['time_ms_iqr']:.2f} ms, min {meta['time_ms_min']:.2f} ms, max {meta['time_ms_max']:.2f} ms; "
-        f"first run {times_ms[0]:.1f} ms with compilation; clock {meta['clock']}, {meta['renderer']}) -> {out}"
+        f"first run {first_ms:.1f} ms with compilation; median's 95% interval {meta['time_ms_ci_low']:.2f}-"
+        f"{meta['time_ms_ci_high']:.2f} ms; clock {meta['clock']}, {meta['renderer']}; "
+        f"load {meta['load_avg']:.2f}, calibration {meta['calibration_ms']:.1f} ms) -> {out}"
     )
     return 0
 
@@ -440,6 +472,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from aobench import catalog
     from aobench.experiment import run
+    from aobench.results import layout
 
     experiment, named = catalog.find("experiments", args.experiment)
     # a shipped experiment run by name writes under the current folder, never inside the installed package
@@ -454,16 +487,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         progress=progress,
         executor=args.executor,
         address=args.address,
-        report=not args.no_report,
     )
     if args.dry_run:
         return 0
+    if not args.no_report:  # the report sits above the run: asked for here, never by the runner
+        from aobench.report.cli import report_after_run
+
+        report_after_run(result.run_dir, progress)
     if not args.quiet:
         print_summary(result.table)
         if result.replayed:  # README "A cached rerun is replayed"
             print(f"replayed: all {result.rows} rows from the store, nothing planned or run (--force recomputes)")
-    print(f"results: {result.run_dir / 'results.parquet'}")
-    report = result.run_dir / "report.html"  # written by run() (aobench.report.report_run)
+    print(f"results: {result.run_dir / layout.RESULTS}")
+    report = result.run_dir / layout.REPORT_HTML  # written above (aobench.report.report_run)
     if not args.no_report and not args.quiet and report.is_file():
         print(f"report: {report}")
     if result.failures:
@@ -477,12 +513,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from aobench import catalog
-    from aobench.tune import tune
+    from aobench.report.tuning import report_tuning
+    from aobench.tune import run_study
 
     experiment, named = catalog.find("experiments", args.experiment)
     # a shipped experiment tuned by name keeps its store and results under ./results, as `aobench run NAME`
     output = Path("results") if named else None
-    result = tune(
+    result = run_study(
         experiment,
         args.method,
         budgets_ms=args.budget_ms,
@@ -491,6 +528,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         output=output,
         progress=not args.quiet,
     )
+    report_tuning(result.out)  # the report sits above the study: asked for here, never by the study
     if not args.quiet:
         import pandas as pd
         from rich.table import Table
@@ -641,14 +679,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_check_method)
 
-    from aobench.definition import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR, FALLOFFS, WEIGHTINGS
+    from aobench.definition import (
+        DEFAULT_FALLOFF,
+        DEFAULT_MAX_SPP,
+        DEFAULT_RADIUS,
+        DEFAULT_TARGET_STDERR,
+        DEFAULT_WEIGHTING,
+        FALLOFFS,
+        WEIGHTINGS,
+    )
 
     p = sub.add_parser("reference", help="path-trace the ground-truth accessibility of a scene (Mitsuba 3)")
     p.add_argument("scene", type=Path, help="a scene file, or a shipped scene's name")
     p.add_argument("--camera", default=None, help="camera name (default: the first)")
-    p.add_argument("--radius", type=float, default=1.0, help="AO radius R in scene units (default 1)")
-    p.add_argument("--falloff", default="linear", help=f"one of {', '.join(FALLOFFS)} (default linear)")
-    p.add_argument("--weighting", default="uniform", help=f"one of {', '.join(WEIGHTINGS)} (default uniform)")
+    p.add_argument(
+        "--radius", type=float, default=DEFAULT_RADIUS, help=f"AO radius R in scene units (default {DEFAULT_RADIUS:g})"
+    )
+    p.add_argument(
+        "--falloff", default=DEFAULT_FALLOFF, help=f"one of {', '.join(FALLOFFS)} (default {DEFAULT_FALLOFF})"
+    )
+    p.add_argument(
+        "--weighting", default=DEFAULT_WEIGHTING, help=f"one of {', '.join(WEIGHTINGS)} (default {DEFAULT_WEIGHTING})"
+    )
     p.add_argument(
         "--target-stderr",
         type=float,
@@ -690,10 +742,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--repeats", type=int, default=1, help="timed runs after the compiling one (default 1): median and spread"
     )
+    p.add_argument(
+        "--max-repeats",
+        type=int,
+        default=None,
+        metavar="N",
+        help="then more runs, up to N in all, until the median's 95%% interval is within --rel-ci, as `aobench run` "
+        "times (default: --repeats, no more)",
+    )
+    p.add_argument(
+        "--rel-ci",
+        type=float,
+        default=None,
+        metavar="F",
+        help="with --max-repeats: the interval's half-width relative to the median (default: an experiment's, 0.05)",
+    )
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a method parameter (repeatable)")
-    p.add_argument("--radius", type=float, default=1.0, help="AO radius R in scene units (default 1)")
-    p.add_argument("--falloff", default="linear", help=f"one of {', '.join(FALLOFFS)} (default linear)")
-    p.add_argument("--weighting", default="uniform", help=f"one of {', '.join(WEIGHTINGS)} (default uniform)")
+    p.add_argument(
+        "--radius", type=float, default=DEFAULT_RADIUS, help=f"AO radius R in scene units (default {DEFAULT_RADIUS:g})"
+    )
+    p.add_argument(
+        "--falloff", default=DEFAULT_FALLOFF, help=f"one of {', '.join(FALLOFFS)} (default {DEFAULT_FALLOFF})"
+    )
+    p.add_argument(
+        "--weighting", default=DEFAULT_WEIGHTING, help=f"one of {', '.join(WEIGHTINGS)} (default {DEFAULT_WEIGHTING})"
+    )
     p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
     p.add_argument(
         "--out", required=True, help="output .npz (arrays and metadata) or .png (8-bit grey, alpha 0 on background)"

@@ -11,28 +11,48 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, get_args
 
 if TYPE_CHECKING:  # numpy is imported where it is used: the command line's parser reads the names below
     import numpy as np
 
-FALLOFFS = ("none", "linear", "quadratic")
-WEIGHTINGS = ("uniform", "cosine")
+# The one declaration of the definition's vocabulary and defaults: the experiment schema, the command
+# line, the methods' declarations, the shaders' codes and the report read them from here.
+Falloff = Literal["none", "linear", "quadratic"]
+Weighting = Literal["uniform", "cosine"]
+# The names in order: a shader's AO_FALLOFF / AO_WEIGHTING code and the height-field kernel's falloff
+# code are indices into these (aobench/methods/screen_pass.py, aobench/reference/heightfield_kernel.py).
+FALLOFFS: tuple[Falloff, ...] = get_args(Falloff)
+WEIGHTINGS: tuple[Weighting, ...] = get_args(Weighting)
+
+# What each name means (docs/definition.md, "The AO definition"): W of the hit distance d, and the
+# weighting k with its normalisation Z.
+FALLOFF_MEANINGS: dict[Falloff, str] = {
+    "none": "W = 1",
+    "linear": "W = max(0, 1 - d/R), the HBAO paper's",
+    "quadratic": "W = max(0, 1 - d^2/R^2), HBAO+'s",
+}
+WEIGHTING_MEANINGS: dict[Weighting, str] = {
+    "uniform": "k = 1, Z = 2 pi: solid angle, the HBAO paper's",
+    "cosine": "k = cos theta, Z = pi: GTAO's",
+}
+
+# The default definition: the HBAO paper's (Bavoil, Sainz and Dimitrov 2008), with R in scene units.
+DEFAULT_RADIUS = 1.0
+DEFAULT_FALLOFF: Falloff = "linear"
+DEFAULT_WEIGHTING: Weighting = "uniform"
 
 # The path-traced reference's default stopping rule (README "The AO definition and the ground truth"):
 # a mean standard error over hit pixels of at most 0.002, or 16384 samples per pixel.
 DEFAULT_TARGET_STDERR = 0.002
 DEFAULT_MAX_SPP = 16384
 
-Falloff = Literal["none", "linear", "quadratic"]
-Weighting = Literal["uniform", "cosine"]
-
 
 @dataclass(frozen=True)
 class AODefinition:
-    radius: float = 1.0
-    falloff: Falloff = "linear"
-    weighting: Weighting = "uniform"
+    radius: float = DEFAULT_RADIUS
+    falloff: Falloff = DEFAULT_FALLOFF
+    weighting: Weighting = DEFAULT_WEIGHTING
 
     def __post_init__(self) -> None:
         if not (isinstance(self.radius, int | float) and math.isfinite(self.radius) and self.radius > 0):

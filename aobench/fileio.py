@@ -1,13 +1,15 @@
 """Writing files whole or not at all: to a temporary name beside the target, then renamed into place.
 
 Also the check every verb makes of its output path before it does any work (README, "Command
-line"), and the one message for a write that fails for want of space or permission.
+line"), the one message for a write that fails for want of space or permission, and the checks of
+the names that become folder names (scene, camera, experiment) and of paths built from them.
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import re
 import secrets
 import tempfile
 from collections.abc import Callable
@@ -25,7 +27,7 @@ class WriteError(UserError):
     """A file that could not be written (a full disk, a read-only folder); the message names the path."""
 
 
-def write_error(exc: BaseException, path: str | Path | None = None) -> WriteError | None:
+def write_error(exc: BaseException | None, path: str | Path | None = None) -> WriteError | None:
     """The WriteError for ``exc`` when it, or an exception it was raised from or during, is an OS error
     of the environment (a full disk, say); None when it is not. Writers such as zipfile or imageio may
     wrap the OSError, so the whole chain is searched."""
@@ -114,3 +116,28 @@ def check_output_file(path: str | Path, what: str) -> Path:
         raise UserError(f"{what} {path} is a folder, not a file")
     check_output_dir(path.parent, f"{what} {path}: the folder")
     return path
+
+
+# ---------------------------------------------------------------- names and paths
+
+NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+"""What a scene, camera or experiment name may hold: it becomes a folder name."""
+
+
+def check_name(name: str, what: str) -> str:
+    """A scene, camera or experiment name is used as a folder name: letters, digits, ``_ . -``,
+    and not ``.`` or ``..``. Raises UserError naming ``what``."""
+    if not isinstance(name, str) or not NAME.match(name) or name in (".", ".."):
+        raise UserError(
+            f"{what}: {name!r} is not a valid name (letters, digits, '_', '.', '-'; not '.' or '..'): "
+            "it becomes a folder name"
+        )
+    return name
+
+
+def contained(root: Path, path: Path) -> Path:
+    """``path``, after checking that it lies inside ``root`` (no name may lead a write outside)."""
+    resolved = Path(path).resolve()
+    if not resolved.is_relative_to(Path(root).resolve()):
+        raise UserError(f"refusing to write {path}: it lies outside the output folder {root}")
+    return Path(path)

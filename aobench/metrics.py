@@ -1,36 +1,42 @@
-"""Error metrics of one method's accessibility image against the path-traced reference (README "Metrics").
+"""Error metrics of one method's accessibility image against the path-traced reference (docs/metrics.md).
 
-Every metric is computed over **hit pixels only**: the caller passes ``mask``, the pixels hit in both the
-G-buffer and the reference. Background never enters a score, not even through a filter window (see
-``_filled_images``). A method that writes NaN, inf or values outside [0, 1] on hit pixels is counted
-(``nan_count``, ``out_of_range_count``) and its finite pixels are still scored, so a broken method is a
-row of data, not an exception.
+Every metric is one entry of the registry ``METRICS`` (name -> :class:`Metric`): its column name, its
+dtype, a one-line meaning with the formula or source, the region it is restricted to (if any), and
+the function that computes it from one family's inputs. The results table's score columns and their
+dtypes (``aobench.results.contract``), the lists ``METRIC_COLUMNS``, ``NATIVE_COLUMNS``,
+``CALIBRATED_COLUMNS``, ``HEIGHTFIELD_COLUMNS`` and ``INTEGER_COLUMNS``, and the table of
+docs/metrics.md (``metrics_table``) are all derived from it. Adding a metric is one decorated
+function below.
 
-``compute_metrics`` returns one flat dict whose keys, in the order of ``METRIC_COLUMNS``, are the
-columns of the results table:
+The four families, each computed by one function over the registry:
 
-- counts: ``pixels`` (mask pixels), ``nan_count`` (non-finite estimates on the mask),
-  ``out_of_range_count`` (finite estimates outside [0, 1] on the mask);
-- over the mask pixels whose estimate is finite: ``rmse``, ``mae``, ``bias`` (mean of estimate minus
-  reference: negative means the method over-darkens), ``mse``, ``mse_debiased`` (the MSE less the
-  reference's own variance), ``noise_floor`` (RMS standard error of the reference), ``relmse``,
-  ``psnr`` (dB, data range 1), ``ssim``, ``flip``;
-- per region (``edges_``, ``far_``, ``border_``): ``pixels``, ``rmse``, ``mae``, ``bias``.
-
-An empty mask or region gives NaN metrics and zero counts.
+- ``compute_metrics``: every row, over **hit pixels only**: the caller passes ``mask``, the pixels hit
+  in both the G-buffer and the reference. Background never enters a score, not even through a filter
+  window (see ``_filled_images``). A method that writes NaN, inf or values outside [0, 1] on hit
+  pixels is counted (``nan_count``, ``out_of_range_count``) and its finite pixels are still scored,
+  so a broken method is a row of data, not an exception. Counts, whole-view errors, then per region
+  (``edges_``, ``far_``, ``border_``): ``pixels``, ``rmse``, ``mae``, ``bias``. An empty mask or region
+  gives NaN metrics and zero counts.
+- ``native_metrics``: against the reference of the definition a method declares it estimates.
+- ``calibrated_metrics``: an obscurance method's error after the best global power remap.
+- ``heightfield_metrics``: the error decomposition against the height-field reference.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from functools import cache
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cache, cached_property
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, TypeVar
 
 import numpy as np
 
 # ---------------------------------------------------------------------------------------------------
-# Region definitions (README "Metrics": per-region error shows where a method fails)
+# Region definitions (docs/metrics.md: per-region error shows where a method fails)
 # ---------------------------------------------------------------------------------------------------
 
 # Depth edges: a hit pixel whose 3x3 neighbourhood holds a neighbour whose view depth differs from its
@@ -55,6 +61,16 @@ BORDER_MAX_FRACTION = 1.0 / 8.0
 
 REGIONS = ("edges", "far", "border")
 
+REGION_MEANINGS = {
+    "edges": f"the depth edges (a 3x3 neighbour is background or its view depth differs by more than "
+    f"{EDGE_RELATIVE_DEPTH_JUMP:.0%} of the nearer depth; 0 pixels without view depth)",
+    "far": f"the far region (view depth above the {FAR_DEPTH_PERCENTILE:g}th percentile of the hit pixels'; "
+    "0 pixels without view depth)",
+    "border": f"the screen border (within {BORDER_WIDTH_PX} px of the image's edge; at most "
+    f"1/{round(1 / BORDER_MAX_FRACTION)} of the shorter side, at least 1 px)",
+}
+"""One line per region of REGIONS, for the metric table."""
+
 # ---------------------------------------------------------------------------------------------------
 # Metric settings
 # ---------------------------------------------------------------------------------------------------
@@ -74,50 +90,510 @@ DATA_RANGE = 1.0
 SSIM_WIN_SIZE = 7
 SSIM_MIN_WIN_SIZE = 3
 
-_SCALAR_METRICS = ("rmse", "mae", "bias", "mse", "mse_debiased", "noise_floor", "relmse", "psnr", "ssim", "flip")
-_REGION_METRICS = ("pixels", "rmse", "mae", "bias")
-
-METRIC_COLUMNS: tuple[str, ...] = (
-    "pixels",
-    "nan_count",
-    "out_of_range_count",
-    *_SCALAR_METRICS,
-    *(f"{region}_{name}" for region in REGIONS for name in _REGION_METRICS),
-)
-"""Every key ``compute_metrics`` returns, in a stable order (the columns of the results table)."""
-
-NATIVE_COLUMNS: tuple[str, ...] = ("rmse_native", "mae_native", "bias_native")
-"""Errors against the reference of the definition a method declares it estimates, where that differs
-from the experiment's (README, "Scoring against the right reference"); NaN otherwise."""
-
-CALIBRATED_COLUMNS: tuple[str, ...] = ("rmse_calibrated", "calibration_power")
-"""For obscurance methods: the RMSE after the best global power A' = A^p over the view, and p; NaN
-otherwise."""
-
-HEIGHTFIELD_COLUMNS: tuple[str, ...] = (
-    "rmse_hf",
-    "mae_hf",
-    "bias_hf",
-    "repr_rmse",
-    "repr_pixels",
-    "rmse_repr_in",
-    "rmse_repr_out",
-)
-"""The error decomposition of a screen-space method (README, "Error decomposition"): against the
-height-field reference (the estimator error: what the method makes of the depth buffer); the view's
-representation error (height-field reference against the path-traced one: what no depth buffer
-holds); the pixels where the two references differ by more than REPRESENTATION_THRESHOLD and the
-method's error (against the path-traced reference) inside and outside them."""
-
+# The error decomposition's representation mask: pixels where the height-field reference and the
+# path-traced one differ by more than this (docs/metrics.md, "Error decomposition").
 REPRESENTATION_THRESHOLD = 0.05
 
 # the power of the calibration remap is searched over [1/64, 64], on a log scale
 CALIBRATION_POWER_RANGE = (2.0**-6, 2.0**6)
 
-INTEGER_COLUMNS = frozenset(
-    {"pixels", "nan_count", "out_of_range_count", "repr_pixels", *(f"{r}_pixels" for r in REGIONS)}
+# ---------------------------------------------------------------------------------------------------
+# The registry
+# ---------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Family:
+    """A set of metrics computed together, from the same inputs, by one function of this module."""
+
+    name: str
+    function: str  # the function of aobench.metrics that computes them
+    rows: str  # which rows of the results table have them (NaN elsewhere): one line
+
+
+FAMILIES: Mapping[str, Family] = MappingProxyType(
+    {
+        f.name: f
+        for f in (
+            Family("image", "compute_metrics", "every row"),
+            Family(
+                "native",
+                "native_metrics",
+                "rows of a method that estimates another AO definition than the experiment's, r being that "
+                "definition's reference; NaN elsewhere",
+            ),
+            Family(
+                "calibrated", "calibrated_metrics", "rows of obscurance methods (no exact AO definition); NaN elsewhere"
+            ),
+            Family(
+                "heightfield",
+                "heightfield_metrics",
+                "rows of GL methods where the view has a height-field reference, over the pixels hit in the "
+                "G-buffer and in both references; NaN elsewhere",
+            ),
+        )
+    }
 )
+"""The families, in the order of their columns in the results table."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One score column of the results table."""
+
+    name: str  # the column
+    dtype: type  # int (a count: pandas Int64) or float (float64)
+    meaning: str  # one line: what it measures, with the formula or source
+    family: str  # a key of FAMILIES: which function computes it, from which inputs
+    compute: Callable[[Any], float | int] = field(repr=False, compare=False)  # the family's inputs -> value
+    region: str | None = None  # the region of REGIONS it is restricted to, if any
+
+    @property
+    def pandas_dtype(self) -> str:
+        """The column's dtype in results.parquet."""
+        return "Int64" if self.dtype is int else "float64"
+
+
+@dataclass(frozen=True)
+class _RegionStat:
+    """A per-region metric before it is expanded to one Metric per region (``<region>_<stat>``)."""
+
+    stat: str
+    dtype: type
+    meaning: str  # may hold "{region}": the region's line of REGION_MEANINGS
+    family: str
+    compute: Callable[[Any, str], float | int]
+
+
+_DECLARED: list[Metric] = []
+_REGION_STATS: list[_RegionStat] = []
+_SEALED: list[bool] = []  # non-empty once METRICS is built: a later declaration would not reach it
+
+_Compute = TypeVar("_Compute", bound=Callable[..., float | int])
+
+
+def _check(name: str, dtype: type, family: str) -> None:
+    if _SEALED:
+        raise RuntimeError(f"metric {name!r}: declare metrics in aobench/metrics.py, before METRICS is built")
+    if dtype not in (int, float) or family not in FAMILIES:
+        raise ValueError(f"metric {name!r}: dtype must be int or float, family one of {', '.join(FAMILIES)}")
+
+
+def metric(name: str, dtype: type, meaning: str, family: str = "image") -> Callable[[_Compute], _Compute]:
+    """Declares the decorated function (the family's inputs -> value) as the metric ``name``."""
+    _check(name, dtype, family)
+
+    def register(compute: _Compute) -> _Compute:
+        _DECLARED.append(Metric(name, dtype, meaning, family, compute))
+        return compute
+
+    return register
+
+
+def region_metric(stat: str, dtype: type, meaning: str, family: str = "image") -> Callable[[_Compute], _Compute]:
+    """Declares the decorated function (the family's inputs, a region -> value) as the metric
+    ``<region>_<stat>`` of every region of REGIONS."""
+    _check(stat, dtype, family)
+
+    def register(compute: _Compute) -> _Compute:
+        _REGION_STATS.append(_RegionStat(stat, dtype, meaning, family, compute))
+        return compute
+
+    return register
+
+
+def _for_region(compute: Callable[[Any, str], float | int], region: str) -> Callable[[Any], float | int]:
+    return lambda inputs: compute(inputs, region)
+
+
+def _build_registry() -> Mapping[str, Metric]:
+    """Every declared metric in column order: family by family (FAMILIES' order); within a family its
+    whole-view metrics in declaration order, then region by region (REGIONS' order) its per-region ones."""
+    ordered: list[Metric] = []
+    for family in FAMILIES:
+        ordered += [m for m in _DECLARED if m.family == family]
+        for region in REGIONS:
+            ordered += [
+                Metric(
+                    f"{region}_{s.stat}",
+                    s.dtype,
+                    s.meaning.format(region=REGION_MEANINGS[region]),
+                    family,
+                    _for_region(s.compute, region),
+                    region,
+                )
+                for s in _REGION_STATS
+                if s.family == family
+            ]
+    registry = {m.name: m for m in ordered}
+    if len(registry) != len(ordered):
+        raise RuntimeError("aobench.metrics: a metric name is declared twice")
+    _SEALED.append(True)
+    return MappingProxyType(registry)
+
+
+# ---------------------------------------------------------------------------------------------------
+# compute_metrics: every row, over the hit pixels
+# ---------------------------------------------------------------------------------------------------
+
+
+class _Image:
+    """compute_metrics' validated inputs, and what several of its metrics share (each computed once)."""
+
+    def __init__(self, estimate, reference, reference_stderr, mask, view_depth, maps) -> None:
+        self.estimate: np.ndarray = estimate
+        self.reference: np.ndarray = reference
+        self.reference_stderr: np.ndarray = reference_stderr
+        self.mask: np.ndarray = mask
+        self.view_depth: np.ndarray | None = view_depth
+        self.maps: dict[str, np.ndarray] | None = maps
+
+    @cached_property
+    def finite(self) -> np.ndarray:
+        return np.isfinite(self.estimate)
+
+    @cached_property
+    def scored(self) -> np.ndarray:
+        """The scored pixels: hit pixels whose estimate is a number. Non-finite ones are only counted."""
+        return self.mask & self.finite
+
+    @cached_property
+    def r(self) -> np.ndarray:
+        return self.reference[self.scored]
+
+    @cached_property
+    def error(self) -> np.ndarray:
+        return self.estimate[self.scored] - self.r
+
+    @cached_property
+    def mse(self) -> float:
+        return _mean(self.error**2)
+
+    @cached_property
+    def filled(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The filled estimate and reference of the windowed metrics; None when nothing is scored."""
+        if not np.any(self.scored):
+            return None
+        return _filled_images(self.estimate, self.reference, self.mask, self.finite)
+
+    @cached_property
+    def regions(self) -> dict[str, np.ndarray | None]:
+        return region_masks(self.mask, self.view_depth)
+
+    def region_error(self, region: str) -> np.ndarray:
+        """e - r over the region's hit pixels whose estimate is finite (empty without the region)."""
+        region_mask = self.regions[region]
+        if region_mask is None:
+            return np.empty(0)
+        return self.estimate[region_mask & self.finite] - self.reference[region_mask & self.finite]
+
+
+@metric("pixels", int, "hit pixels: the mask (hit in both the G-buffer and the reference)")
+def _pixels(s: _Image) -> int:
+    return int(np.count_nonzero(s.mask))
+
+
+@metric("nan_count", int, "hit pixels whose estimate is not finite (NaN or inf): counted, not scored")
+def _nan_count(s: _Image) -> int:
+    return int(np.count_nonzero(s.mask & ~s.finite))
+
+
+@metric("out_of_range_count", int, "scored pixels whose estimate is outside [0, 1] (still scored)")
+def _out_of_range_count(s: _Image) -> int:
+    return int(np.count_nonzero(s.scored & ((s.estimate < 0.0) | (s.estimate > 1.0))))
+
+
+@metric("rmse", float, "sqrt(mean((e - r)^2)) over the scored pixels (hit, estimate finite)")
+def _rmse_metric(s: _Image) -> float:
+    return math.sqrt(s.mse) if math.isfinite(s.mse) else math.nan
+
+
+@metric("mae", float, "mean(abs(e - r)) over the scored pixels")
+def _mae(s: _Image) -> float:
+    return _mean(np.abs(s.error))
+
+
+@metric("bias", float, "mean(e - r) over the scored pixels: negative means the method over-darkens")
+def _bias(s: _Image) -> float:
+    return _mean(s.error)
+
+
+@metric("mse", float, "mean((e - r)^2) over the scored pixels")
+def _mse(s: _Image) -> float:
+    return s.mse
+
+
+@metric(
+    "mse_debiased",
+    float,
+    "mse - mean(stderr^2) over the scored pixels: the MSE against the true AO, less the reference's "
+    "variance (negative: below what the reference resolves)",
+)
+def _mse_debiased(s: _Image) -> float:
+    # The reference is r_hat = r + noise with Var(noise) = stderr^2, independent of the method, so
+    # E[(e - r_hat)^2] = (e - r)^2 + stderr^2: the measured MSE is inflated by the reference's variance.
+    # Subtracting the mean stderr^2 over the same pixels estimates the MSE against the true AO. Nothing is
+    # clipped: for a method closer to the truth than the reference's noise the difference is a small
+    # number of either sign (the sampling error of both means), and a negative value says exactly that:
+    # the error is below what this reference can resolve. (The reference's stderr carries a 1/N^2 floor
+    # term, so it slightly overstates the variance; and an estimate that shares the reference's random
+    # numbers, e.g. `pathtraced` with the reference's seed, breaks the independence assumption.)
+    return s.mse - _mean(s.reference_stderr[s.scored] ** 2)
+
+
+@metric("noise_floor", float, "sqrt(mean(stderr^2)) over the hit pixels: RMSEs below it cannot be resolved")
+def _noise_floor(s: _Image) -> float:
+    # over all hit pixels, whatever the method: the reference's own
+    return math.sqrt(_mean(s.reference_stderr[s.mask] ** 2)) if np.any(s.mask) else math.nan
+
+
+@metric("relmse", float, f"mean((e - r)^2 / (r^2 + {RELMSE_EPSILON:g})) over the scored pixels: relative MSE")
+def _relmse(s: _Image) -> float:
+    return _mean(s.error**2 / (s.r**2 + RELMSE_EPSILON))
+
+
+@metric("psnr", float, f"10 log10(R^2 / mse) in dB, data range R = {DATA_RANGE:g} (inf for a perfect estimate)")
+def _psnr_metric(s: _Image) -> float:
+    return _psnr(s.mse)
+
+
+@metric(
+    "ssim",
+    float,
+    f"mean of scikit-image's SSIM map (Wang et al. 2004; {SSIM_WIN_SIZE}x{SSIM_WIN_SIZE} window, data range "
+    f"{DATA_RANGE:g}) over the scored pixels, background filled from the nearest hit pixel",
+)
+def _ssim_metric(s: _Image) -> float:
+    return math.nan if s.filled is None else _ssim(*s.filled, s.scored)
+
+
+@metric(
+    "flip",
+    float,
+    "mean LDR-FLIP (Andersson et al. 2020, flip-evaluator) of the grey images over the scored pixels; "
+    "NaN without flip-evaluator",
+)
+def _flip_metric(s: _Image) -> float:
+    return math.nan if s.filled is None else _flip(*s.filled, s.scored, s.maps)
+
+
+@region_metric("pixels", int, "hit pixels in {region}")
+def _region_pixels(s: _Image, region: str) -> int:
+    region_mask = s.regions[region]
+    return 0 if region_mask is None else int(np.count_nonzero(region_mask))
+
+
+@region_metric("rmse", float, "sqrt(mean((e - r)^2)) over the region's scored pixels")
+def _region_rmse(s: _Image, region: str) -> float:
+    return _rmse(s.region_error(region))
+
+
+@region_metric("mae", float, "mean(abs(e - r)) over the region's scored pixels")
+def _region_mae(s: _Image, region: str) -> float:
+    return _mean(np.abs(s.region_error(region)))
+
+
+@region_metric("bias", float, "mean(e - r) over the region's scored pixels")
+def _region_bias(s: _Image, region: str) -> float:
+    return _mean(s.region_error(region))
+
+
+# ---------------------------------------------------------------------------------------------------
+# native_metrics: against the reference of the method's own AO definition
+# ---------------------------------------------------------------------------------------------------
+
+
+class _Native:
+    """native_metrics' inputs: e - r_native over the pixels hit in both whose estimate is finite."""
+
+    def __init__(self, estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> None:
+        scored = mask & np.isfinite(estimate)
+        self.error: np.ndarray = estimate[scored].astype(np.float64) - reference[scored]
+
+
+_NATIVE = "against the reference of the definition the method estimates"
+
+
+@metric("rmse_native", float, f"sqrt(mean((e - r)^2)) {_NATIVE}", "native")
+def _rmse_native(s: _Native) -> float:
+    return _rmse(s.error)
+
+
+@metric("mae_native", float, f"mean(abs(e - r)) {_NATIVE}", "native")
+def _mae_native(s: _Native) -> float:
+    return _mean(np.abs(s.error))
+
+
+@metric("bias_native", float, f"mean(e - r) {_NATIVE}", "native")
+def _bias_native(s: _Native) -> float:
+    return _mean(s.error)
+
+
+# ---------------------------------------------------------------------------------------------------
+# calibrated_metrics: an obscurance after the best global power
+# ---------------------------------------------------------------------------------------------------
+
+
+class _Calibration:
+    """calibrated_metrics' inputs and the best power of the remap A' = A^p (A clipped to [0, 1]).
+
+    Practitioners ship such ad-hoc powers, so the remap separates how well a method ranks occlusion
+    from how it is scaled (docs/metrics.md, "Scoring against the right reference"). p is found on a
+    grid of 97 powers over CALIBRATION_POWER_RANGE (log scale), refined by golden-section search
+    around the best grid point."""
+
+    def __init__(self, estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> None:
+        scored = mask & np.isfinite(estimate)
+        self.a: np.ndarray = np.clip(estimate[scored].astype(np.float64), 0.0, 1.0)
+        self.r: np.ndarray = reference[scored].astype(np.float64)
+
+    def mse(self, log_p: float) -> float:
+        return float(np.mean((self.a ** (2.0**log_p) - self.r) ** 2))
+
+    @cached_property
+    def log_p(self) -> float | None:
+        """log2 of the best power; None when nothing is scored."""
+        if self.a.size == 0:
+            return None
+        lo, hi = (math.log2(x) for x in CALIBRATION_POWER_RANGE)
+        grid = np.linspace(lo, hi, 97)
+        best = int(np.argmin([self.mse(x) for x in grid]))
+        left, right = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+        ratio = (math.sqrt(5.0) - 1.0) / 2.0
+        for _ in range(40):  # golden-section search: the bracket shrinks to 0.618^40 of a grid step
+            x1, x2 = right - ratio * (right - left), left + ratio * (right - left)
+            if self.mse(x1) <= self.mse(x2):
+                right = x2
+            else:
+                left = x1
+        return (left + right) / 2.0
+
+
+_POWERS = (
+    f"p in [1/{1 / CALIBRATION_POWER_RANGE[0]:g}, {CALIBRATION_POWER_RANGE[1]:g}]: a log grid, then golden section"
+)
+
+
+@metric("rmse_calibrated", float, f"the RMSE after the best global remap A' = A^p ({_POWERS})", "calibrated")
+def _rmse_calibrated(s: _Calibration) -> float:
+    return math.nan if s.log_p is None else math.sqrt(s.mse(s.log_p))
+
+
+@metric("calibration_power", float, "that best power p", "calibrated")
+def _calibration_power(s: _Calibration) -> float:
+    return math.nan if s.log_p is None else 2.0**s.log_p
+
+
+# ---------------------------------------------------------------------------------------------------
+# heightfield_metrics: the error decomposition of a screen-space method
+# ---------------------------------------------------------------------------------------------------
+
+
+class _Heightfield:
+    """heightfield_metrics' inputs over ``mask`` (hit in the G-buffer and in both references): the
+    estimator error (against the height-field reference: what the method makes of the depth buffer),
+    the view's representation error (height-field reference against the path-traced one: what no depth
+    buffer holds), the pixels where the two references differ by more than REPRESENTATION_THRESHOLD."""
+
+    def __init__(self, estimate: np.ndarray, heightfield: np.ndarray, reference: np.ndarray, mask: np.ndarray):
+        self.finite: np.ndarray = mask & np.isfinite(estimate)
+        self.to_hf: np.ndarray = estimate[self.finite].astype(np.float64) - heightfield[self.finite]
+        self.repr_error: np.ndarray = (heightfield - reference)[mask]
+        self.representation: np.ndarray = mask & (np.abs(heightfield - reference) > REPRESENTATION_THRESHOLD)
+        self.error: np.ndarray = estimate.astype(np.float64) - reference  # against the path-traced reference
+
+
+@metric(
+    "rmse_hf", float, "sqrt(mean((e - r_hf)^2)) against the height-field reference: the estimator error", "heightfield"
+)
+def _rmse_hf(s: _Heightfield) -> float:
+    return _rmse(s.to_hf)
+
+
+@metric("mae_hf", float, "mean(abs(e - r_hf))", "heightfield")
+def _mae_hf(s: _Heightfield) -> float:
+    return _mean(np.abs(s.to_hf))
+
+
+@metric("bias_hf", float, "mean(e - r_hf)", "heightfield")
+def _bias_hf(s: _Heightfield) -> float:
+    return _mean(s.to_hf)
+
+
+@metric(
+    "repr_rmse",
+    float,
+    "sqrt(mean((r_hf - r)^2)): the view's representation error, which no depth buffer can remove",
+    "heightfield",
+)
+def _repr_rmse(s: _Heightfield) -> float:
+    return _rmse(s.repr_error)
+
+
+@metric(
+    "repr_pixels",
+    int,
+    f"pixels where abs(r_hf - r) > {REPRESENTATION_THRESHOLD:g}: the representation mask",
+    "heightfield",
+)
+def _repr_pixels(s: _Heightfield) -> int:
+    return int(np.count_nonzero(s.representation))
+
+
+@metric(
+    "rmse_repr_in",
+    float,
+    "sqrt(mean((e - r)^2)) over the representation mask's pixels whose estimate is finite",
+    "heightfield",
+)
+def _rmse_repr_in(s: _Heightfield) -> float:
+    return _rmse(s.error[s.representation & s.finite])
+
+
+@metric("rmse_repr_out", float, "sqrt(mean((e - r)^2)) over the other pixels whose estimate is finite", "heightfield")
+def _rmse_repr_out(s: _Heightfield) -> float:
+    return _rmse(s.error[~s.representation & s.finite])
+
+
+METRICS: Mapping[str, Metric] = _build_registry()
+"""Every metric by column name, in the order of the results table's score columns."""
+
+
+def columns(family: str) -> tuple[str, ...]:
+    """The columns of one family of FAMILIES, in order."""
+    if family not in FAMILIES:
+        raise KeyError(f"unknown metric family {family!r} (known: {', '.join(FAMILIES)})")
+    return tuple(name for name, m in METRICS.items() if m.family == family)
+
+
+METRIC_COLUMNS: tuple[str, ...] = columns("image")
+"""Every key ``compute_metrics`` returns, in a stable order: the metrics an experiment's ``metrics:`` chooses from."""
+
+NATIVE_COLUMNS: tuple[str, ...] = columns("native")
+CALIBRATED_COLUMNS: tuple[str, ...] = columns("calibrated")
+HEIGHTFIELD_COLUMNS: tuple[str, ...] = columns("heightfield")
+
+INTEGER_COLUMNS: frozenset[str] = frozenset(name for name, m in METRICS.items() if m.dtype is int)
 """The columns that hold counts (Python ints); every other column is a Python float."""
+
+
+def score_columns(chosen: tuple[str, ...] | None = None) -> tuple[str, ...]:
+    """The results table's score columns in order: the ``compute_metrics`` ones in ``chosen`` (default
+    every one), then every column of the other families (NaN where they do not apply)."""
+    return tuple(name for name, m in METRICS.items() if m.family != "image" or chosen is None or name in chosen)
+
+
+def _score(family: str, inputs: Any) -> dict[str, float | int]:
+    """Every metric of ``family`` over ``inputs``, in column order."""
+    out: dict[str, float | int] = {}
+    for name in columns(family):  # a loop, not a comprehension: _warn_no_flip's stacklevel counts frames
+        out[name] = METRICS[name].compute(inputs)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# The family functions
+# ---------------------------------------------------------------------------------------------------
 
 
 def compute_metrics(
@@ -152,58 +628,82 @@ def compute_metrics(
         bad = int(np.count_nonzero(mask & ~np.isfinite(array)))
         if bad:
             raise ValueError(f"{name} is not finite on {bad} mask pixels: pass the intersection of the hit masks")
+    return _score("image", _Image(estimate, reference, reference_stderr, mask, depth, maps))
 
-    finite = np.isfinite(estimate)
-    # The scored pixels: hit pixels whose estimate is a number. Non-finite ones are only counted.
-    scored = mask & finite
-    out: dict[str, float | int] = {
-        "pixels": int(np.count_nonzero(mask)),
-        "nan_count": int(np.count_nonzero(mask & ~finite)),
-        "out_of_range_count": int(np.count_nonzero(scored & ((estimate < 0.0) | (estimate > 1.0)))),
-    }
 
-    e = estimate[scored]
-    r = reference[scored]
-    error = e - r
-    mse = _mean(error**2)
-    out["rmse"] = math.sqrt(mse) if math.isfinite(mse) else math.nan
-    out["mae"] = _mean(np.abs(error))
-    out["bias"] = _mean(error)
-    out["mse"] = mse
-    # The reference is r_hat = r + noise with Var(noise) = stderr^2, independent of the method, so
-    # E[(e - r_hat)^2] = (e - r)^2 + stderr^2: the measured MSE is inflated by the reference's variance.
-    # Subtracting the mean stderr^2 over the same pixels estimates the MSE against the true AO. Nothing is
-    # clipped: for a method closer to the truth than the reference's noise the difference is a small
-    # number of either sign (the sampling error of both means), and a negative value says exactly that:
-    # the error is below what this reference can resolve. (The reference's stderr carries a 1/N^2 floor
-    # term, so it slightly overstates the variance; and an estimate that shares the reference's random
-    # numbers, e.g. `pathtraced` with the reference's seed, breaks the independence assumption.)
-    out["mse_debiased"] = mse - _mean(reference_stderr[scored] ** 2)
-    # The RMS standard error of the reference over all hit pixels: RMSEs below it cannot be resolved.
-    out["noise_floor"] = math.sqrt(_mean(reference_stderr[mask] ** 2)) if out["pixels"] else math.nan
-    out["relmse"] = _mean(error**2 / (r**2 + RELMSE_EPSILON))
-    out["psnr"] = _psnr(mse)
+def native_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict[str, float | int]:
+    """``NATIVE_COLUMNS`` of ``estimate`` against another definition's ``reference`` over the ``mask``
+    pixels (hit in both) whose estimate is finite."""
+    return _score("native", _Native(estimate, reference, mask))
 
-    if np.any(scored):
-        filled_estimate, filled_reference = _filled_images(estimate, reference, mask, finite)
-        out["ssim"] = _ssim(filled_estimate, filled_reference, scored)
-        out["flip"] = _flip(filled_estimate, filled_reference, scored, maps)
-    else:
-        out["ssim"] = math.nan
-        out["flip"] = math.nan
 
-    for region, region_mask in region_masks(mask, depth).items():
-        out[f"{region}_pixels"] = 0 if region_mask is None else int(np.count_nonzero(region_mask))
-        if region_mask is None:
-            region_error = np.empty(0)
-        else:
-            region_error = estimate[region_mask & finite] - reference[region_mask & finite]
-        region_mse = _mean(region_error**2)
-        out[f"{region}_rmse"] = math.sqrt(region_mse) if math.isfinite(region_mse) else math.nan
-        out[f"{region}_mae"] = _mean(np.abs(region_error))
-        out[f"{region}_bias"] = _mean(region_error)
+def calibrated_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict[str, float | int]:
+    """``CALIBRATED_COLUMNS``: the shape error of an obscurance estimate, the RMSE after the best global
+    remap A' = A^p (A clipped to [0, 1]) over the view, and that p (``_Calibration``)."""
+    return _score("calibrated", _Calibration(estimate, reference, mask))
 
-    return {key: out[key] for key in METRIC_COLUMNS}
+
+def heightfield_metrics(
+    estimate: np.ndarray, heightfield: np.ndarray, reference: np.ndarray, mask: np.ndarray
+) -> dict[str, float | int]:
+    """The error decomposition (HEIGHTFIELD_COLUMNS) over ``mask``: pixels hit in the G-buffer and
+    in both references (``_Heightfield``)."""
+    return _score("heightfield", _Heightfield(estimate, heightfield, reference, mask))
+
+
+# ---------------------------------------------------------------------------------------------------
+# The metric table of docs/metrics.md
+# ---------------------------------------------------------------------------------------------------
+
+TABLE_START = "<!-- metrics-table:start -->"
+TABLE_END = "<!-- metrics-table:end -->"
+TABLE_NOTE = (
+    "<!-- Generated from the registry aobench.metrics.METRICS (tests/test_metrics.py checks it): edit the "
+    "registry, then run .venv/bin/python -c 'import aobench.metrics as m; m.write_metrics_table()' -->"
+)
+TABLE_LEGEND = (
+    "e: the method's accessibility; r: the path-traced reference's, of the experiment's AO definition; "
+    "stderr: the reference's per-pixel standard error; r_hf: the height-field reference's. Hit pixels: hit "
+    "in both the G-buffer and the reference; scored pixels: the hit pixels whose estimate is finite. A "
+    "column with no pixels to score is NaN (a count is 0). Which rows have each function's columns:"
+)
+
+
+def metrics_table() -> str:
+    """The registry as Markdown: one row per metric (column, dtype, family function, region, meaning),
+    then one line per family saying which rows have its columns."""
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines = ["| column | dtype | computed by | region | meaning |", "| --- | --- | --- | --- | --- |"]
+    for m in METRICS.values():
+        region = f"`{m.region}`" if m.region else ""
+        lines.append(
+            f"| `{m.name}` | {m.pandas_dtype} | `{FAMILIES[m.family].function}` | {region} | {cell(m.meaning)} |"
+        )
+    lines += ["", TABLE_LEGEND, ""]
+    lines += [f"- `{f.function}`: {cell(f.rows)}." for f in FAMILIES.values()]
+    return "\n".join(lines)
+
+
+def replace_metrics_table(text: str) -> str:
+    """``text`` with what lies between TABLE_START and TABLE_END replaced by ``metrics_table()``."""
+    start, end = text.find(TABLE_START), text.find(TABLE_END)
+    if start < 0 or end < start:
+        raise ValueError(f"no {TABLE_START} ... {TABLE_END} block")
+    return f"{text[: start + len(TABLE_START)]}\n{TABLE_NOTE}\n\n{metrics_table()}\n{text[end:]}"
+
+
+def write_metrics_table(path: str | Path = "docs/metrics.md") -> None:
+    """Regenerates the table between the markers of ``path`` (docs/metrics.md) from the registry."""
+    path = Path(path)
+    path.write_text(replace_metrics_table(path.read_text(encoding="utf-8")), encoding="utf-8")
+
+
+# ---------------------------------------------------------------------------------------------------
+# Regions and FLIP
+# ---------------------------------------------------------------------------------------------------
 
 
 def region_masks(mask: np.ndarray, view_depth: np.ndarray | None) -> dict[str, np.ndarray | None]:
@@ -250,6 +750,11 @@ def _image(name: str, array: Any, shape: tuple[int, ...]) -> np.ndarray:
 def _mean(values: np.ndarray) -> float:
     """The mean, NaN (without a warning) for no values: an empty region is data, not an error."""
     return float(np.mean(values)) if values.size else math.nan
+
+
+def _rmse(error: np.ndarray) -> float:
+    mse = _mean(error**2)
+    return math.sqrt(mse) if math.isfinite(mse) else math.nan
 
 
 def _psnr(mse: float) -> float:
@@ -396,74 +901,5 @@ def _warn_no_flip() -> None:
     warnings.warn(
         "flip-evaluator is not installed: the flip metric is NaN (pip install flip-evaluator)",
         RuntimeWarning,
-        stacklevel=3,
+        stacklevel=5,  # compute_metrics: _warn_no_flip < _flip < _flip_metric < _score < compute_metrics
     )
-
-
-def native_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict[str, float]:
-    """``rmse_native``, ``mae_native``, ``bias_native`` of ``estimate`` against another definition's
-    ``reference`` over the ``mask`` pixels (hit in both) whose estimate is finite."""
-    scored = mask & np.isfinite(estimate)
-    error = estimate[scored].astype(np.float64) - reference[scored]
-    mse = _mean(error**2)
-    return {
-        "rmse_native": math.sqrt(mse) if math.isfinite(mse) else math.nan,
-        "mae_native": _mean(np.abs(error)),
-        "bias_native": _mean(error),
-    }
-
-
-def calibrated_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict[str, float]:
-    """The shape error of an obscurance estimate: the RMSE after the best global remap A' = A^p
-    (A clipped to [0, 1]) over the view, and that p. Practitioners ship such ad-hoc powers, so the
-    remap separates how well a method ranks occlusion from how it is scaled (README, "Scoring
-    against the right reference"). p is found on a grid of 97 powers over CALIBRATION_POWER_RANGE
-    (log scale), refined by golden-section search around the best grid point."""
-    scored = mask & np.isfinite(estimate)
-    a = np.clip(estimate[scored].astype(np.float64), 0.0, 1.0)
-    r = reference[scored].astype(np.float64)
-    if a.size == 0:
-        return {"rmse_calibrated": math.nan, "calibration_power": math.nan}
-
-    def mse(log_p: float) -> float:
-        return float(np.mean((a ** (2.0**log_p) - r) ** 2))
-
-    lo, hi = (math.log2(x) for x in CALIBRATION_POWER_RANGE)
-    grid = np.linspace(lo, hi, 97)
-    best = int(np.argmin([mse(x) for x in grid]))
-    left, right = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(40):  # golden-section search: the bracket shrinks to 0.618^40 of a grid step
-        x1, x2 = right - ratio * (right - left), left + ratio * (right - left)
-        if mse(x1) <= mse(x2):
-            right = x2
-        else:
-            left = x1
-    log_p = (left + right) / 2.0
-    return {"rmse_calibrated": math.sqrt(mse(log_p)), "calibration_power": 2.0**log_p}
-
-
-def _rmse(error: np.ndarray) -> float:
-    mse = _mean(error**2)
-    return math.sqrt(mse) if math.isfinite(mse) else math.nan
-
-
-def heightfield_metrics(
-    estimate: np.ndarray, heightfield: np.ndarray, reference: np.ndarray, mask: np.ndarray
-) -> dict[str, float | int]:
-    """The error decomposition (HEIGHTFIELD_COLUMNS) over ``mask``: pixels hit in the G-buffer and
-    in both references."""
-    finite = mask & np.isfinite(estimate)
-    to_hf = estimate[finite].astype(np.float64) - heightfield[finite]
-    representation = mask & (np.abs(heightfield - reference) > REPRESENTATION_THRESHOLD)
-    error = estimate.astype(np.float64) - reference
-    return {
-        "rmse_hf": _rmse(to_hf),
-        "mae_hf": _mean(np.abs(to_hf)),
-        "bias_hf": _mean(to_hf),
-        "repr_rmse": _rmse((heightfield - reference)[mask]),
-        "repr_pixels": int(np.count_nonzero(representation)),
-        "rmse_repr_in": _rmse(error[representation & finite]),
-        "rmse_repr_out": _rmse(error[~representation & finite]),
-    }
-

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
-from aobench.fileio import atomic_write
+from aobench.fileio import atomic_write, contained
 from aobench.gbuffer import GBuffer, GBufferRenderer
 from aobench.gbuffer.raster import warn_if_empty
-from aobench.results.contract import contained
 from aobench.scene import Scene
 
 
@@ -17,6 +18,8 @@ def depth_image(g: GBuffer) -> np.ndarray:
     """8-bit grey: near is bright, far is dark (log of view depth over the hit range); background black."""
     out = np.zeros(g.shape, np.uint8)
     if g.mask.any():
+        if g.view_depth is None:
+            raise ValueError("a depth preview needs the G-buffer's view_depth channel")
         z = np.log(g.view_depth[g.mask].astype(np.float64))
         lo, hi = z.min(), z.max()
         t = (z - lo) / (hi - lo) if hi > lo else np.zeros_like(z)
@@ -27,13 +30,13 @@ def depth_image(g: GBuffer) -> np.ndarray:
 def normal_image(g: GBuffer) -> np.ndarray:
     """8-bit RGB of the view-space normal mapped from [-1, 1] to [0, 255]; background black."""
     out = np.zeros((*g.shape, 3), np.uint8)
+    if g.view_normal is None:
+        raise ValueError("a normal preview needs the G-buffer's view_normal channel")
     out[g.mask] = np.round((g.view_normal[g.mask] * 0.5 + 0.5) * 255).clip(0, 255).astype(np.uint8)
     return out
 
 
 def write_previews(scenes: list[Scene], out_dir: Path, ctx) -> list[Path]:
-    import imageio.v3 as iio
-
     views = [(scene, cam) for scene in scenes for cam in scene.cameras]
     # the loader checks names, but a Scene made in code was never loaded: check every path first
     for scene, cam in views:
@@ -47,9 +50,15 @@ def write_previews(scenes: list[Scene], out_dir: Path, ctx) -> list[Path]:
         warn_if_empty(g, scene)
         for kind, image in (("depth", depth_image(g)), ("normal", normal_image(g))):
             path = _preview_path(out_dir, scene, cam, kind)
-            atomic_write(path, lambda fh, image=image: iio.imwrite(fh, image, extension=".png"))
+            atomic_write(path, _png_writer(image))
             written.append(path)
     return written
+
+
+def _png_writer(image: np.ndarray) -> Callable[[BinaryIO], object]:
+    import imageio.v3 as iio
+
+    return lambda fh: iio.imwrite(fh, image, extension=".png")
 
 
 def _preview_path(out_dir: Path, scene: Scene, cam, kind: str) -> Path:

@@ -10,7 +10,10 @@ committed files equal to what this module prints).
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pydantic import BaseModel
 
 KINDS = ("experiment", "scene")
 DIALECT = "https://json-schema.org/draft/2020-12/schema"  # what pydantic generates
@@ -18,10 +21,15 @@ DIALECT = "https://json-schema.org/draft/2020-12/schema"  # what pydantic genera
 
 def json_schema(kind: str) -> dict[str, Any]:
     """The JSON Schema of an experiment or a scene file."""
+    model: type[BaseModel]
     if kind == "experiment":
-        from aobench.experiment.schema import ExperimentFile as model
+        from aobench.experiment.plan import ExperimentFile
+
+        model = ExperimentFile
     elif kind == "scene":
-        from aobench.scene.schema import SceneFile as model
+        from aobench.scene.schema import SceneFile
+
+        model = SceneFile
     else:
         raise ValueError(f"unknown schema {kind!r} (one of {', '.join(KINDS)})")
     schema = model.model_json_schema()
@@ -29,7 +37,7 @@ def json_schema(kind: str) -> dict[str, Any]:
         "$schema": DIALECT,
         **schema,
         "title": f"aobench {kind} file",
-        "description": f"An aobench {kind} file (README.md, section '{kind.capitalize()} files'); "
+        "description": f"An aobench {kind} file (docs/{kind}s.md, section '{kind.capitalize()} files'); "
         "YAML 1.2 numbers, unknown keys are errors.",
     }
 

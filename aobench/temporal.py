@@ -54,12 +54,12 @@ def bilinear_taps(x: np.ndarray, y: np.ndarray, shape: tuple[int, int]):
     fx, fy = x - 0.5, y - 0.5
     x0, y0 = np.floor(fx), np.floor(fy)
     tx, ty = fx - x0, fy - y0
-    rows, cols, weights = [], [], []
+    taps: tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]] = ([], [], [])
     for dy, dx in ((0, 0), (0, 1), (1, 0), (1, 1)):
-        rows.append(y0 + dy)
-        cols.append(x0 + dx)
-        weights.append((tx if dx else 1 - tx) * (ty if dy else 1 - ty))
-    rows, cols, weights = np.array(rows), np.array(cols), np.array(weights)
+        taps[0].append(y0 + dy)
+        taps[1].append(x0 + dx)
+        taps[2].append((tx if dx else 1 - tx) * (ty if dy else 1 - ty))
+    rows, cols, weights = (np.array(t) for t in taps)
     inside = np.isfinite(rows) & np.isfinite(cols) & (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
     return np.where(inside, rows, 0).astype(np.int64), np.where(inside, cols, 0).astype(np.int64), weights, inside
 

@@ -4,7 +4,7 @@ A method may hang in Python (a sleep, a loop) or inside a GL call that never ret
 loops forever on llvmpipe). A signal handler (SIGALRM) runs only between Python bytecodes, so it
 cannot stop the second; the work therefore runs in a child interpreter, which is killed when it runs
 past the limit. The child is spawned, not forked, so it inherits no GL or drjit state (the same choice
-as the experiment's worker, aobench/experiment/executor.py).
+as the experiment's worker, aobench/experiment/execute/executor.py).
 """
 
 from __future__ import annotations
@@ -17,8 +17,13 @@ from aobench.errors import UserError
 DEFAULT_TIME_LIMIT_S = 300.0
 """The default of --time-limit: the experiment file's default ``timing.time_limit_s``."""
 
-START_TIMEOUT_S = 120.0
-"""How long the child may take to start and import aobench; not charged to the method."""
+CHILD_START_TIMEOUT_S = 120.0
+"""How long the child of :func:`run_with_time_limit` may take to start and import aobench; not
+charged to the method."""
+
+WORKER_START_TIMEOUT_S = 300.0
+"""How long an experiment's worker may take to start (its GL context, Mitsuba and the plugins), the
+local executor's and a Ray actor alike; not charged to any task."""
 
 
 class TimeLimitError(UserError):
@@ -43,8 +48,8 @@ def run_with_time_limit(fn: Callable[..., Any], args: tuple, seconds: float, wha
     proc.start()
     child.close()
     try:
-        if not parent.poll(START_TIMEOUT_S):
-            raise UserError(f"the child process for {what} did not start within {START_TIMEOUT_S:g} s")
+        if not parent.poll(CHILD_START_TIMEOUT_S):
+            raise UserError(f"the child process for {what} did not start within {CHILD_START_TIMEOUT_S:g} s")
         parent.recv()  # ready: fn's module is imported
         if not parent.poll(seconds):
             raise TimeLimitError(f"{what} exceeded the time limit of {seconds:g} s (--time-limit) and was stopped")
@@ -74,6 +79,6 @@ def _child(conn, fn, args) -> None:
     try:
         conn.send(result)
     except Exception:
-        exc = result[1]
-        conn.send(("error", UserError(f"{type(exc).__name__}: {exc}")))
+        failed = result[1]
+        conn.send(("error", UserError(f"{type(failed).__name__}: {failed}")))
     conn.close()

@@ -4,7 +4,8 @@ Each timed task runs ``repeats`` timed repetitions after its warm-up, then keeps
 the 95% bootstrap interval of the median is narrower than ``rel_ci`` of the median on each side,
 or ``max_repeats`` is reached. Just before it, the worker times a fixed calibration kernel (the
 same GL draw every time) and reads the load average, so contention shows as a number beside
-each time instead of as unexplained drift.
+each time instead of as unexplained drift. :func:`timed_loop` is that protocol, the one loop the
+worker, `aobench render` and the benchmarks time with.
 """
 
 from __future__ import annotations
@@ -12,8 +13,17 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
+
+# The protocol's defaults, read by the experiment schema (``timing:``), the task and the report:
+# warm-up runs discarded (the first compiles the shader), timed repeats at least, at most, and the
+# interval's half-width relative to the median at which the repeats stop.
+DEFAULT_WARMUP = 1
+DEFAULT_REPEATS = 5
+DEFAULT_MAX_REPEATS = 30
+DEFAULT_REL_CI = 0.05
 
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 20081  # fixed: the same times give the same interval
@@ -144,3 +154,80 @@ class CalibrationKernel:
     def time_ms(self) -> float:
         """One draw, in ms (long enough on its own; :func:`calibration_spread` discounts outliers)."""
         return self._draw()
+
+
+# ---------------------------------------------------------------- the timed loop
+#
+# The one loop every timed figure of aobench comes from: the worker's runs (`aobench run`),
+# `aobench render` and the benchmarks (benchmarks/bench_methods.py). Timing them by different
+# loops made the same method's time depend on the verb that measured it (docs/timing.md).
+
+
+def time_passes(ctx, passes, clock: str) -> float:
+    """One timed execution of ``passes`` (prepared passes: ``execute``, ``finish``) in order, in ms.
+
+    ``gl_query``: a GL timer query around the draws; otherwise (``wall_finish``, ``wall``) the wall
+    clock from the first ``execute`` to the last pass's ``finish`` (choose_clock says which)."""
+    if clock == "gl_query":
+        query = ctx.query(time=True)
+        with query:
+            for p in passes:
+                p.execute()
+        passes[-1].finish()
+        return query.elapsed / 1e6
+    t0 = time.perf_counter()
+    for p in passes:
+        p.execute()
+    passes[-1].finish()
+    return (time.perf_counter() - t0) * 1e3
+
+
+@dataclass(frozen=True)
+class LoopTimes:
+    """What :func:`timed_loop` measured, in ms; ``load_avg`` and ``calibration_ms`` were read after
+    the warm-up, just before the timed runs (``calibration_ms`` NaN without a calibration kernel)."""
+
+    clock: str
+    warmup_ms: list[float]
+    load_avg: float
+    calibration_ms: float
+    times_ms: list[float]
+    method_times_ms: list[float] = field(default_factory=list)
+    post_times_ms: list[float] = field(default_factory=list)
+
+    def stats(self) -> dict[str, float | int]:
+        """:func:`timing_stats` of the timed runs."""
+        return timing_stats(self.times_ms)
+
+
+def timed_loop(
+    ctx,
+    passes,
+    clock: str,
+    *,
+    warmup: int,
+    repeats: int,
+    max_repeats: int,
+    rel_ci: float,
+    calibration: CalibrationKernel | None = None,
+    split: int | None = None,
+) -> LoopTimes:
+    """The timing protocol (this module's docstring) on ``passes`` run in order by ``clock``.
+
+    ``warmup`` runs first (the first one compiles and links what the driver left for the first
+    draw), untimed for the result; then the load average and one draw of ``calibration``; then,
+    when ``split`` cuts ``passes`` into a method and its post passes, each side alone ``repeats``
+    times (method first); then every pass together, :func:`adaptive_times` from ``repeats`` up to
+    ``max_repeats`` until the median's interval is within ``rel_ci``."""
+    from aobench.provenance import load_average
+
+    warm = [time_passes(ctx, passes, clock) for _ in range(warmup)]
+    load = load_average()
+    calibration_ms = calibration.time_ms() if calibration is not None else float("nan")
+    method_ms: list[float] = []
+    post_ms: list[float] = []
+    if split is not None and 0 < split < len(passes):
+        method_ms = [time_passes(ctx, passes[:split], clock) for _ in range(repeats)]
+        post_ms = [time_passes(ctx, passes[split:], clock) for _ in range(repeats)]
+    times = adaptive_times(lambda: time_passes(ctx, passes, clock), repeats, max_repeats, rel_ci)
+    return LoopTimes(clock, warm, load, calibration_ms, times, method_ms, post_ms)

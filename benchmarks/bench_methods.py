@@ -7,8 +7,10 @@ load. A method's fetch-only floor is its own shader compiled with every texture 
 output and the method's result discarded (FETCH_ONLY_PRELUDE): the compiler then removes the
 estimator's arithmetic, and what is left makes exactly the method's fetches at the method's
 addresses (with the address arithmetic and the control flow that choose them), whatever its shader
-does today. GL passes are timed with the wall clock around ctx.finish() (GL timer queries do not
-measure draws on llvmpipe), first call discarded; the figure is the median of the repeats, with the IQR.
+does today. Every figure comes from aobench.timing's loop, the one `aobench run` and `aobench render`
+time with: the clock aobench.timing.choose_clock picks (on llvmpipe the wall clock around ctx.finish(),
+GL timer queries not measuring its draws), one warm-up run discarded; the figure is the median of the
+repeats, with the IQR (aobench.timing.timing_stats).
 
 A method's ratio to its floor is taken pair by pair: each repeat times the method and its floor back to
 back (in alternating order, so neither always runs first), and the ratio reported is the median of the
@@ -26,78 +28,72 @@ import dataclasses
 import json
 import statistics
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _stats(times_ms: list[float]) -> dict:
-    q = statistics.quantiles(times_ms, n=4) if len(times_ms) >= 2 else [times_ms[0]] * 3
+    """The figures printed and written: aobench.timing.timing_stats, the run's statistics."""
+    from aobench.timing import timing_stats
+
+    stats = timing_stats(times_ms)
     return {
-        "median_ms": statistics.median(times_ms),
-        "iqr_ms": q[2] - q[0],
-        "min_ms": min(times_ms),
-        "runs": len(times_ms),
+        "median_ms": stats["time_ms_median"],
+        "iqr_ms": stats["time_ms_iqr"],
+        "min_ms": stats["time_ms_min"],
+        "runs": stats["repeats"],
     }
 
 
-def time_pass(method, frame, params, repeats: int) -> dict:
+def time_pass(method, frame, params, repeats: int, clock: str) -> dict:
+    """One pass timed alone by aobench.timing.timed_loop: one warm-up run, then ``repeats`` runs."""
+    from aobench.timing import timed_loop
+
     p = method.prepare(frame, method.resolve(params, frame.definition))
     try:
-        p.execute()
-        p.finish()  # first call: compilation, discarded
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            p.execute()
-            p.finish()
-            times.append((time.perf_counter() - t0) * 1e3)
+        timed = timed_loop(frame.ctx, [p], clock, warmup=1, repeats=repeats, max_repeats=repeats, rel_ci=1.0)
     finally:
         p.release()
-    return _stats(times)
+    return _stats(timed.times_ms)
 
 
-def time_interleaved(entries: list, frame, repeats: int) -> list[dict]:
-    """Times of each (method, params) in ``entries``, taking turns repeat by repeat; first calls discarded."""
+def time_interleaved(entries: list, frame, repeats: int, clock: str) -> list[dict]:
+    """Times of each (method, params) in ``entries``, taking turns repeat by repeat, each timed by
+    aobench.timing.time_passes after one warm-up run."""
+    from aobench.timing import time_passes
+
     passes = [m.prepare(frame, m.resolve(params, frame.definition)) for m, params in entries]
     times: list[list[float]] = [[] for _ in passes]
     try:
         for p in passes:
-            p.execute()
-            p.finish()
+            time_passes(frame.ctx, [p], clock)
         for _ in range(repeats):
             for i, p in enumerate(passes):
-                t0 = time.perf_counter()
-                p.execute()
-                p.finish()
-                times[i].append((time.perf_counter() - t0) * 1e3)
+                times[i].append(time_passes(frame.ctx, [p], clock))
     finally:
         for p in passes:
             p.release()
     return [_stats(t) for t in times]
 
 
-def time_pairs(method, floor, frame, params, pairs: int, clock=time.perf_counter) -> dict:
+def time_pairs(method, floor, frame, params, pairs: int, clock: str) -> dict:
     """``method`` and its ``floor`` at ``params``, timed back to back ``pairs`` times (the order
-    alternating), first calls discarded: each pass's times, the per-pair ratios' median with its 95%
-    bootstrap interval, the ratio of the minima, and the load average before and after."""
+    alternating) by aobench.timing.time_passes after one warm-up run each: each pass's times, the
+    per-pair ratios' median with its 95% bootstrap interval, the ratio of the minima, and the load
+    average before and after."""
     from aobench.provenance import load_average
-    from aobench.timing import median_ci
+    from aobench.timing import median_ci, time_passes
 
     load_before = load_average()
     passes = [m.prepare(frame, m.resolve(params, frame.definition)) for m in (method, floor)]
     times: list[list[float]] = [[], []]
     try:
         for p in passes:
-            p.execute()
-            p.finish()
+            time_passes(frame.ctx, [p], clock)
         for k in range(pairs):
             for i in (0, 1) if k % 2 == 0 else (1, 0):
-                t0 = clock()
-                passes[i].execute()
-                passes[i].finish()
-                times[i].append((clock() - t0) * 1e3)
+                times[i].append(time_passes(frame.ctx, [passes[i]], clock))
     finally:
         for p in passes:
             p.release()
@@ -113,6 +109,20 @@ def time_pairs(method, floor, frame, params, pairs: int, clock=time.perf_counter
         "load_before": load_before,
         "load_after": load_average(),
     }
+
+
+class _CPUPass:
+    """A NumPy computation in the shape of a prepared pass (execute, finish), so the timed loop
+    times it by the wall clock as it times a Mitsuba method."""
+
+    def __init__(self, compute) -> None:
+        self.compute = compute
+
+    def execute(self) -> None:
+        self.compute()
+
+    def finish(self) -> None:
+        pass
 
 
 # Per method, two sample settings, each timed against its own fetch-only floor.
@@ -180,25 +190,24 @@ def fetch_only(cls):
     return FetchOnly()
 
 
-def headline_rows(reg, frame, cam, definition, args) -> dict:
+def headline_rows(reg, frame, cam, definition, args, clock: str) -> dict:
     """HBAO 8 x 8, SSAO 16, HBAO's fetch-only floor and HBAO's NumPy oracle, each timed alone."""
     from aobench_methods.hbao.oracle import hbao_oracle
+
+    from aobench.timing import timed_loop
 
     hbao = reg.get("hbao")
     rows = {}
     hbao_params = {"directions": 8, "steps": 8}
-    rows["hbao 8x8"] = time_pass(hbao(), frame, hbao_params, args.repeats)
+    rows["hbao 8x8"] = time_pass(hbao(), frame, hbao_params, args.repeats, clock)
     if "ssao" in reg.methods:
-        rows["ssao 16"] = time_pass(reg.get("ssao")(), frame, {"samples": 16}, args.repeats)
-    rows["hbao 8x8 fetch-only floor"] = time_pass(fetch_only(hbao), frame, hbao_params, args.repeats)
+        rows["ssao 16"] = time_pass(reg.get("ssao")(), frame, {"samples": 16}, args.repeats, clock)
+    rows["hbao 8x8 fetch-only floor"] = time_pass(fetch_only(hbao), frame, hbao_params, args.repeats, clock)
     full = hbao.resolve(hbao_params, definition)
-    hbao_oracle(frame.gbuffer, cam, full)  # warm-up
-    times = []
-    for _ in range(args.oracle_repeats):
-        t0 = time.perf_counter()
-        hbao_oracle(frame.gbuffer, cam, full)
-        times.append((time.perf_counter() - t0) * 1e3)
-    rows["hbao 8x8 NumPy oracle"] = _stats(times)
+    oracle = _CPUPass(lambda: hbao_oracle(frame.gbuffer, cam, full))
+    n = args.oracle_repeats
+    timed = timed_loop(frame.ctx, [oracle], "wall", warmup=1, repeats=n, max_repeats=n, rel_ci=1.0)
+    rows["hbao 8x8 NumPy oracle"] = _stats(timed.times_ms)
 
     print(f"{'pass':<32}{'median ms':>11}{'IQR ms':>9}{'min ms':>9}{'runs':>6}")
     for name, r in rows.items():
@@ -228,6 +237,7 @@ def main() -> int:
     from aobench.methods.api import make_frame
     from aobench.runtime import create_gl_context, gl_renderer
     from aobench.scene import load_scene
+    from aobench.timing import choose_clock
 
     ctx = create_gl_context()
     scene = load_scene(ROOT / "scenes" / "sphere_on_plane.yaml")
@@ -236,11 +246,10 @@ def main() -> int:
     frame = make_frame(scene, cam, definition, ("view_depth", "view_normal"), ctx)
     reg = discover(entry_points=False)
     renderer = gl_renderer(ctx)
-    print(
-        f"{cam.width}x{cam.height} sphere_on_plane, {renderer}, clock: wall around ctx.finish(), first call discarded"
-    )
+    clock = choose_clock("auto", "gl", renderer)
+    print(f"{cam.width}x{cam.height} sphere_on_plane, {renderer}, clock: {clock}, first call discarded")
     print(f"G-buffer (depth + normals): {frame.gbuffer.time_ms:.1f} ms (one render)")
-    rows = {} if args.floors_only else headline_rows(reg, frame, cam, definition, args)
+    rows = {} if args.floors_only else headline_rows(reg, frame, cam, definition, args, clock)
     print(
         f"each method against its own fetch-only floor ({args.pairs} interleaved pairs; ratio: median of the"
         " per-pair ratios [95% bootstrap interval], and min(method) / min(floor))"
@@ -256,7 +265,7 @@ def main() -> int:
             continue
         cls = reg.get(name)
         for params in cases:
-            r = time_pairs(cls(), fetch_only(cls), frame, params, args.pairs)
+            r = time_pairs(cls(), fetch_only(cls), frame, params, args.pairs, clock)
             target = TARGETS.get((name, json.dumps(params)))
             floors[f"{name} {json.dumps(params)}"] = r
             interval = f"[{r['ratio_ci'][0]:.2f}, {r['ratio_ci'][1]:.2f}]"
@@ -267,7 +276,7 @@ def main() -> int:
                 f"{r['ratio_of_minima']:>10.2f}{load:>11}  {'<= ' + str(target) if target else ''}"
             )
     print()
-    posts = {} if args.floors_only else post_pass_times(reg, frame, args.repeats)
+    posts = {} if args.floors_only else post_pass_times(reg, frame, args.repeats, clock)
     frame.release()
     if args.json:
         args.json.write_text(
@@ -285,13 +294,13 @@ def main() -> int:
     return 0
 
 
-POST_CASES = {
+POST_CASES: dict[str, list[dict]] = {
     "bilateral": [{"radius": 2}, {"radius": 8}],
     "edge_aware": [{"iterations": 1, "kernel": "3x3"}, {"iterations": 2, "kernel": "5x5"}],
 }
 
 
-def post_pass_times(reg, frame, repeats: int) -> dict:
+def post_pass_times(reg, frame, repeats: int, clock: str) -> dict:
     """Each post pass's own time on HBAO 8 x 8's output, at two settings, interleaved with the
     HBAO pass it filters (so the ratio post/HBAO sees the same load)."""
     from aobench.methods.api import render
@@ -309,7 +318,7 @@ def post_pass_times(reg, frame, repeats: int) -> dict:
                 continue
             for params in cases:
                 post_stats, hbao_stats = time_interleaved(
-                    [(reg.get(name)(), params), (hbao, {"directions": 8, "steps": 8})], frame, repeats
+                    [(reg.get(name)(), params), (hbao, {"directions": 8, "steps": 8})], frame, repeats, clock
                 )
                 ratio = post_stats["median_ms"] / hbao_stats["median_ms"]
                 out[f"{name} {json.dumps(params)}"] = {"post": post_stats, "hbao": hbao_stats, "ratio": ratio}

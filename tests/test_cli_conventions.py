@@ -167,7 +167,7 @@ def test_run_writes_the_report_when_asked_and_load_reads_the_table(tiny, capsys)
 
 
 def test_run_from_a_script_without_a_main_guard(tiny, tmp_path):
-    """The worker is its own program (python -m aobench.experiment.worker), so a plain script that calls
+    """The worker is its own program (python -m aobench.experiment.execute.worker), so a plain script that calls
     aobench.run at import time does not start itself again."""
     script = tmp_path / "plain_script.py"
     script.write_text(

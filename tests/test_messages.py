@@ -1,6 +1,6 @@
 """Bad scene and experiment files get plain messages: file, line, key and what the key should hold, in YAML's
 terms, never pydantic's (aobench/scene/messages.py). The expected texts are the schemas' own constraints
-(aobench/scene/schema.py, aobench/experiment/schema.py) in words."""
+(aobench/scene/schema.py, aobench/experiment/plan/schema.py) in words."""
 
 from __future__ import annotations
 

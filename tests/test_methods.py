@@ -207,7 +207,7 @@ def test_new_method_refuses_bad_names_and_existing_folders(tmp_path):
 
 class _Broken(Method):
     """HBAO with its output broken in one way, to show the contract catches each kind of breakage;
-    unbroken ("ok") it passes the contract as HBAO does (tests/test_hbao.py)."""
+    unbroken ("ok") it passes the contract as HBAO does (methods/hbao/test_hbao.py)."""
 
     backend = "gl"
     channels = ("view_depth", "view_normal")

@@ -1,9 +1,10 @@
-"""Tests of aobench.metrics (README "Metrics"). Each expected value names where it comes from: a closed
+"""Tests of aobench.metrics (docs/metrics.md). Each expected value names where it comes from: a closed
 form, a hand computation, or an invariance that must hold exactly."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -322,3 +323,80 @@ def test_bad_inputs_are_refused():
     broken[mask.nonzero()[0][0], mask.nonzero()[1][0]] = np.nan
     with pytest.raises(ValueError, match="reference is not finite on 1 mask pixels"):
         compute_metrics(estimate, broken, stderr, mask)
+
+
+# The score columns of results.parquet before the registry existed, in order: the registry must derive
+# exactly these (a results table is a contract: aobench/results/contract.py, SCHEMA_VERSION).
+_COLUMNS = (
+    "pixels nan_count out_of_range_count rmse mae bias mse mse_debiased noise_floor relmse psnr ssim flip "
+    "edges_pixels edges_rmse edges_mae edges_bias far_pixels far_rmse far_mae far_bias "
+    "border_pixels border_rmse border_mae border_bias "
+    "rmse_native mae_native bias_native rmse_calibrated calibration_power "
+    "rmse_hf mae_hf bias_hf repr_rmse repr_pixels rmse_repr_in rmse_repr_out"
+).split()
+_COUNTS = {"pixels", "nan_count", "out_of_range_count", "edges_pixels", "far_pixels", "border_pixels", "repr_pixels"}
+
+
+def test_the_registry_declares_every_column_once_in_the_contracts_order():
+    from aobench.results.contract import column_dtypes
+
+    assert list(metrics.METRICS) == _COLUMNS
+    assert metrics.score_columns() == tuple(_COLUMNS)
+    assert metrics.METRIC_COLUMNS == tuple(_COLUMNS[:25])
+    assert metrics.NATIVE_COLUMNS == ("rmse_native", "mae_native", "bias_native")
+    assert metrics.CALIBRATED_COLUMNS == ("rmse_calibrated", "calibration_power")
+    assert metrics.HEIGHTFIELD_COLUMNS == tuple(_COLUMNS[30:])
+    assert metrics.INTEGER_COLUMNS == _COUNTS
+    dtypes = column_dtypes()
+    assert [c for c in dtypes if c in metrics.METRICS] == _COLUMNS
+    for name in _COLUMNS:
+        assert dtypes[name] == ("Int64" if name in _COUNTS else "float64"), name
+    # a run that chose some metrics keeps their registry order, then every other family's columns
+    chosen = metrics.score_columns(("flip", "rmse", "far_pixels"))
+    assert chosen == ("rmse", "flip", "far_pixels", *_COLUMNS[25:])
+
+
+def test_every_metric_declares_its_dtype_meaning_family_and_region():
+    for name, m in metrics.METRICS.items():
+        assert m.name == name and name == name.lower() and " " not in name
+        assert m.dtype in (int, float), name
+        assert m.meaning and "\n" not in m.meaning and "{" not in m.meaning, name
+        assert m.family in metrics.FAMILIES, name
+        assert m.region is None or (m.region in metrics.REGIONS and name.startswith(f"{m.region}_")), name
+    assert {m.region for m in metrics.METRICS.values()} == {None, *metrics.REGIONS}
+
+
+def test_each_family_function_returns_its_columns_with_their_declared_types():
+    estimate, reference, stderr, mask, depth = _disk_scene(seed=4)
+    other = np.where(mask, np.clip(reference + 0.05, 0.0, 1.0), np.nan)
+    results = {
+        "image": compute_metrics(estimate, reference, stderr, mask, depth),
+        "native": metrics.native_metrics(estimate, other, mask),
+        "calibrated": metrics.calibrated_metrics(estimate, reference, mask),
+        "heightfield": metrics.heightfield_metrics(estimate, other, reference, mask),
+    }
+    assert list(results) == list(metrics.FAMILIES)
+    for family, result in results.items():
+        assert tuple(result) == metrics.columns(family), family
+        for key, value in result.items():
+            # isinstance: calibration_power is a numpy float64 (a float subclass), as it always was
+            assert isinstance(value, metrics.METRICS[key].dtype) and not isinstance(value, bool), key
+
+
+def test_the_docs_metric_table_is_the_registrys():
+    """docs/metrics.md holds metrics_table() between its markers; regenerate it with
+    metrics.write_metrics_table() after changing the registry."""
+    page = Path(__file__).resolve().parents[1] / "docs" / "metrics.md"
+    text = page.read_text(encoding="utf-8")
+    assert text.count(metrics.TABLE_START) == text.count(metrics.TABLE_END) == 1
+    assert metrics.replace_metrics_table(text) == text, (
+        "docs/metrics.md: stale table, run metrics.write_metrics_table()"
+    )
+    for name in metrics.METRICS:
+        assert f"| `{name}` |" in text, name
+
+
+def test_a_metric_declared_after_the_registry_is_built_is_refused():
+    # METRICS is built once at import: a later declaration would silently be no column at all
+    with pytest.raises(RuntimeError, match=r"declare metrics in aobench/metrics\.py"):
+        metrics.metric("late", float, "a metric declared too late")

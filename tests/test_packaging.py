@@ -52,10 +52,14 @@ def test_wheel_installs_and_finds_the_built_in_methods(installed, tmp_path):
     wheel, site = installed
     names = set(zipfile.ZipFile(wheel).namelist())
     assert not any(n.startswith("methods/") for n in names), "methods/ must ship as aobench_methods, not methods"
+    # every folder of methods/ ships (found by setup.py, listed nowhere), without the tests kept beside it
     for folder in sorted(p for p in (ROOT / "methods").iterdir() if (p / "__init__.py").is_file()):
         for f in folder.iterdir():
             if f.suffix in (".py", ".glsl"):
-                assert f"aobench_methods/{folder.name}/{f.name}" in names
+                is_test = f.suffix == ".py" and (f.stem == "conftest" or f.stem.startswith("test_"))
+                assert (f"aobench_methods/{folder.name}/{f.name}" in names) != is_test, f
+    assert not any(n.startswith("aobench_methods/") and n.rsplit("/", 1)[-1].startswith("test_") for n in names)
+    assert "aobench_methods/conftest.py" not in names
     for f in (ROOT / "aobench").rglob("*"):
         if f.suffix in (".py", ".glsl", ".tmpl") and "__pycache__" not in f.parts:
             assert f"aobench/{f.relative_to(ROOT / 'aobench').as_posix()}" in names, f

@@ -13,15 +13,12 @@ import pytest
 from scipy import stats
 
 from aobench.cli import main
-from aobench.definition import AODefinition
+from aobench.definition import FALLOFFS, WEIGHTINGS, AODefinition
 from aobench.mitsuba import primary_hits
 from aobench.reference import load_reference, trace_reference
 from aobench.reference.integrator import NoGeometryWarning
 from aobench.scene import load_scene, scene_from_dict
 from tests.imagetools import edge_pixels
-
-WEIGHTINGS = ("uniform", "cosine")
-FALLOFFS = ("none", "linear", "quadratic")
 
 
 def _z_checks(estimate, stderr, expected, label, spread=False, bias=0.0):
@@ -221,7 +218,7 @@ def _path_traced_cosine_ao(ms, camera, spp=4096, batch=512):
     import drjit as dr
     import mitsuba as mi
 
-    from aobench.mitsuba.scene import pixel_centre_rays
+    from aobench.mitsuba.hits import pixel_centre_rays
 
     integrator = mi.load_dict({"type": "path", "max_depth": 2})
     rays = pixel_centre_rays(ms, camera)

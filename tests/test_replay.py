@@ -1,7 +1,7 @@
-"""A cached rerun's replay (aobench/experiment/replay.py; README, "Cache").
+"""A cached rerun's replay (aobench/experiment/record/replay.py; README, "Cache").
 
 The reference for every replayed run folder is the run folder a planned cached rerun of the same
-command writes (aobench.experiment.runner.run, which never replays): the replay must write the same
+command writes (aobench.experiment.runner.plan_and_run, which never replays): the replay must write the same
 files byte for byte, and a manifest that differs only in the fields that name the run. Each change
 to an input must make ``replay`` refuse, and undoing the change must make it replay again, so each
 refusal is shown to come from that change alone.
@@ -18,12 +18,12 @@ from pathlib import Path
 import pytest
 
 from aobench.experiment import run
-from aobench.experiment.replay import replay, status
-from aobench.experiment.runner import run as planned_run
+from aobench.experiment.record.replay import replay, status
+from aobench.experiment.runner import plan_and_run as planned_run
 from aobench.experiment.store import ArtifactStore
 
 ROOT = Path(__file__).resolve().parent.parent
-# the manifest's fields that name one run (aobench/experiment/output_folder.py, run_identity) or time it
+# the manifest's fields that name one run (aobench/experiment/record/output_folder.py, run_identity) or time it
 PER_RUN = {"run_id", "created", "git_commit", "load_avg_before", "load_avg_after", "finished", "wall_time_s", "replayed"}
 
 
@@ -224,7 +224,7 @@ def test_a_new_file_beside_a_bare_scene_name_is_not_replayed(tmp_path):
 
 def test_the_command_line_replays_without_numpy_or_pydantic(cold):
     """`aobench run` of an unchanged experiment replays without importing numpy or pydantic (the
-    reason a replay is fast; aobench/experiment/replay.py)."""
+    reason a replay is fast; aobench/experiment/record/replay.py)."""
     path, _ = cold
     code = (
         "import sys\n"
@@ -269,7 +269,7 @@ def test_the_store_records_what_it_read(tmp_path):
 
 
 def test_a_tree_digest_sees_every_edit_but_byte_code(tmp_path):
-    from aobench.experiment.replay import tree_digest
+    from aobench.experiment.record.replay import tree_digest
 
     (tmp_path / "pkg").mkdir()
     (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
@@ -348,8 +348,8 @@ def test_a_dry_run_says_whether_the_run_would_be_replayed(cold, capsys):
 def test_a_replay_stopped_midway_keeps_its_folder_marked_interrupted(cold, monkeypatch):
     """Ctrl-C while a replay copies (here: raised by its 5th file write) leaves the run folder with a
     manifest saying interrupted and exit code 130, as a planned run's (README "Interrupts")."""
-    from aobench.experiment import replay as replay_module
-    from aobench.experiment.output_folder import RunInterrupted
+    from aobench.experiment.record import replay as replay_module
+    from aobench.experiment.record.output_folder import RunInterrupted
 
     path, _ = cold
     writes = []

@@ -639,16 +639,16 @@ def _with_manifest(src: Path, dst: Path, **changes) -> Path:
         (lambda tmp, run_dir: tmp / "nowhere", "no such run folder"),
         (lambda tmp, run_dir: run_dir / "results.parquet", "not a folder"),
         (lambda tmp, run_dir: run_dir / "images", "not an aobench run folder (no manifest.json)"),
-        (
-            lambda tmp, run_dir: _with_manifest(run_dir, tmp / "v1", schema_version=1),
-            "schema version 1; this aobench reads version 2",
+        (  # an older version is migrated on read (tests/test_results_migrate.py); a newer one is refused
+            lambda tmp, run_dir: _with_manifest(run_dir, tmp / "v3", schema_version=3),
+            "schema version 3; this aobench reads versions up to 2",
         ),
         (
             lambda tmp, run_dir: _with_manifest(run_dir, tmp / "kind", kind="aobench.reference"),
             "not an aobench run manifest",
         ),
     ],
-    ids=["missing", "a-file", "no-manifest", "schema-1", "wrong-kind"],
+    ids=["missing", "a-file", "no-manifest", "schema-3", "wrong-kind"],
 )
 def test_bad_run_folders_are_one_clear_message(tiny, tmp_path, capsys, make, message):
     _tmp, _spec, _table, run_dir, _html = tiny

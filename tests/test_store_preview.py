@@ -14,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 from PIL import Image
 
-from aobench.experiment.runner import _Images
+from aobench.experiment.record.images import RunImages as _Images
 from aobench.experiment.store import ArtifactStore
 
 KEY = "ab" + "0" * 62
@@ -115,7 +115,7 @@ def test_an_undecoded_read_still_checks_the_bytes(tmp_path, capsys):
 
 
 def test_a_run_folder_copy_never_writes_outside_the_run_folder(tmp_path):
-    """Each folder of the run folder is checked once (aobench/experiment/runner.py, _Images): a view
+    """Each folder of the run folder is checked once (aobench/experiment/record/images.py, RunImages): a view
     folder that is a link to a folder outside is refused, and nothing is written there; a file that
     is a link is replaced by the copy, not written through."""
     import pytest

@@ -186,7 +186,7 @@ def test_spatiotemporal_jitter_matches_the_numpy_oracle_at_a_later_frame(ctx, re
         frame.release()
     oracle = (hbao_oracle if name == "hbao" else gtao_oracle)(frame.gbuffer, cam, {**params, "frame": 7})
     diff = np.abs(glsl - oracle)[frame.gbuffer.mask]
-    assert (diff > 1e-4).mean() <= 0.001, diff.max()  # as tests/test_hbao.py's oracle test allows
+    assert (diff > 1e-4).mean() <= 0.001, diff.max()  # as methods/hbao/test_hbao.py's oracle test allows
 
 
 # ---------------------------------------------------------------- reprojection
@@ -310,7 +310,7 @@ TEMPORAL = [{"name": "temporal", "params": {"alpha": 0.2}}]
 def path_run(tmp_path_factory):
     """One run of HBAO 4 x 4 with spatial-only and spatiotemporal jitter, raw and through the temporal
     pass, over both paths, and its rerun."""
-    from aobench.experiment.runner import run
+    from aobench.experiment.runner import plan_and_run as run
 
     tmp = tmp_path_factory.mktemp("paths")
     spec = _experiment(
@@ -417,7 +417,7 @@ def test_a_run_killed_mid_path_resumes_from_the_last_stored_frame(tmp_path):
     import sys
     import time
 
-    from aobench.experiment.runner import run
+    from aobench.experiment.runner import plan_and_run as run
 
     plugin = tmp_path / "plugins" / "slow_hbao"
     plugin.mkdir(parents=True)

@@ -150,7 +150,7 @@ def test_the_manifest_summary_counts_only_fresh_tasks():
     """Cached rows were timed by an earlier run: left out. Values hand-picked: fresh 1..11 ms
     (spread 8/6 as above, unreliable), a cached 1000 ms row that would change every number, and a
     fresh row without a calibration (NaN), which is not a timing."""
-    from aobench.experiment.runner import calibration_summary
+    from aobench.experiment.record.manifest import calibration_summary
 
     rows = [{"calibration_ms": float(v), "cache_hit": False} for v in np.arange(1.0, 12.0)]
     rows += [{"calibration_ms": 1000.0, "cache_hit": True}, {"calibration_ms": float("nan"), "cache_hit": False}]

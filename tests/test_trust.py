@@ -214,7 +214,7 @@ def test_a_worker_that_cannot_start_is_one_message_with_its_stderr(tmp_path, cap
     site.mkdir()
     (site / "sitecustomize.py").write_text(
         "import os, sys\n"
-        "if 'aobench.experiment.worker' in sys.orig_argv:\n"
+        "if 'aobench.experiment.execute.worker' in sys.orig_argv:\n"
         "    print('no GL driver on this machine (injected)', file=sys.stderr, flush=True)\n"
         "    os._exit(7)\n"
     )

@@ -18,7 +18,7 @@ from aobench.cli import main
 from aobench.definition import AODefinition
 from aobench.errors import ConfigError, ParamError
 from aobench.experiment import make_plan
-from aobench.experiment.schema import SplitSpec, TuneSpec
+from aobench.experiment.plan import SplitSpec, TuneSpec
 from aobench.methods import GLScreenMethod, Param, discover
 from aobench.methods.api import check_declaration
 from aobench.methods.params import PRESETS, DeclarationError

@@ -12,7 +12,7 @@ so the caller recomputes it; a damaged entry never crashes a run and is never us
 
 ``reads``, when a dict, records every entry read intact (the SHA-256 of its JSON, which holds the
 checksums of its other files) and every presence check: what a cached rerun's replay record lists
-(aobench/experiment/replay.py).
+(aobench/experiment/record/replay.py).
 """
 
 from __future__ import annotations

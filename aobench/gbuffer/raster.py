@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aobench.geometry import clip_triangles, frustum_half_spaces
 from aobench.glsl import load_shader
 from aobench.runtime.gl import release_gl
 from aobench.scene import Camera, Scene
@@ -75,50 +76,15 @@ def _check_channels(channels: Iterable[str]) -> tuple[str, ...]:
 # (aobench/stress; tests/test_stress.py::test_huge_triangles_are_drawn_with_exact_depth). Such triangles are cut here, in float64 view
 # space, to the view frustum widened by CLIP_GUARD_BAND, between half the near and twice the far
 # plane, so GL only ever sees corners of moderate size and does the exact near and far clip itself.
-# Attributes are interpolated linearly in view space at the cuts, which is what perspective-correct
-# interpolation does, so a clipped triangle renders exactly the pixels and values of the original.
+# The cut (aobench.geometry.clip_triangles) interpolates attributes linearly in view space, so a
+# clipped triangle renders exactly the pixels and values of the original.
 
 CLIP_GUARD_BAND = 2.0
 """The frustum a huge triangle is cut to, as a multiple of the view's half-width and half-height."""
 
-CLIP_TRIGGER = 64.0
+CLIP_FRUSTUM_TRIGGER = 64.0
 """A triangle is cut only when a corner lies outside the frustum widened by this factor (or outside
 [near / 2, 2 far] in depth); ordinary triangles that cross the screen's edge are left to GL."""
-
-
-def _half_spaces(camera: Camera, band: float, near_factor: float, far_factor: float) -> np.ndarray:
-    """Rows (a, b) with a . p + b >= 0 inside: four side planes of the widened frustum, near, far."""
-    tx, ty = band * camera.tan_half_fov_y * camera.aspect, band * camera.tan_half_fov_y
-    return np.array(
-        [
-            [-1.0, 0.0, -tx, 0.0],  # x <= tx * depth (depth = -z)
-            [1.0, 0.0, -tx, 0.0],  # x >= -tx * depth
-            [0.0, -1.0, -ty, 0.0],
-            [0.0, 1.0, -ty, 0.0],
-            [0.0, 0.0, -1.0, -near_factor * camera.near],  # depth >= near_factor * near
-            [0.0, 0.0, 1.0, far_factor * camera.far],  # depth <= far_factor * far
-        ]
-    )
-
-
-def _clip_polygon(points: list[np.ndarray], attrs: list[np.ndarray], planes: np.ndarray):
-    """Sutherland-Hodgman: the part of a convex polygon inside every half-space, attributes carried."""
-    for plane in planes:
-        if not points:
-            break
-        dist = [float(plane[:3] @ p + plane[3]) for p in points]
-        out_p, out_a = [], []
-        for i in range(len(points)):
-            j = (i + 1) % len(points)
-            if dist[i] >= 0.0:
-                out_p.append(points[i])
-                out_a.append(attrs[i])
-            if (dist[i] >= 0.0) != (dist[j] >= 0.0):
-                t = dist[i] / (dist[i] - dist[j])
-                out_p.append(points[i] + t * (points[j] - points[i]))
-                out_a.append(attrs[i] + t * (attrs[j] - attrs[i]))
-        points, attrs = out_p, out_a
-    return points, attrs
 
 
 def clip_huge_triangles(
@@ -127,23 +93,10 @@ def clip_huge_triangles(
     """Triangles (M, 3, 3) float64 view space with their corner normals, the huge ones cut to the
     guard band (fan-triangulated), those wholly outside one side of it dropped. Returns the new
     corners, corner normals and, per output triangle, the index of the input triangle it came from."""
-    trigger = _half_spaces(camera, CLIP_TRIGGER, 0.5, 2.0)
+    trigger = frustum_half_spaces(camera, CLIP_FRUSTUM_TRIGGER, 0.5, 2.0)
     dist = corners @ trigger[:, :3].T + trigger[:, 3]  # (M, 3 corners, 6 planes)
     huge = ~(dist >= 0.0).all(axis=(1, 2))
-    if not huge.any():
-        return corners, normals, np.arange(len(corners))
-    planes = _half_spaces(camera, CLIP_GUARD_BAND, 0.5, 2.0)
-    keep = np.flatnonzero(~huge)
-    new_c, new_n, origin = [corners[keep]], [normals[keep]], [keep]
-    for i in np.flatnonzero(huge):
-        pts, att = _clip_polygon(list(corners[i]), list(normals[i]), planes)
-        if len(pts) < 3:
-            continue
-        fan = [(0, k, k + 1) for k in range(1, len(pts) - 1)]
-        new_c.append(np.array([[pts[a], pts[b], pts[c]] for a, b, c in fan]))
-        new_n.append(np.array([[att[a], att[b], att[c]] for a, b, c in fan]))
-        origin.append(np.full(len(fan), i))
-    return np.concatenate(new_c), np.concatenate(new_n), np.concatenate(origin)
+    return clip_triangles(corners, normals, huge, frustum_half_spaces(camera, CLIP_GUARD_BAND, 0.5, 2.0))
 
 
 def triangle_soup(scene: Scene, camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,7 +137,7 @@ class GBufferRenderer:
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
-        self._programs: dict[tuple[str, ...], object] = {}
+        self._programs: dict[tuple[tuple[str, ...], bool], object] = {}  # (channels, log depth)
 
     def _program(self, channels: tuple[str, ...], log_depth: bool):
         key = (channels, log_depth)

@@ -5,9 +5,7 @@
 // Angles are signed, measured from the view vector V (pixel to eye), positive on the side of the
 // screen step. The hemisphere of the normal n covers [gamma - pi/2, gamma + pi/2] in the slice,
 // gamma being the angle of n projected into the slice plane (README, "Built-in methods").
-
-const float AOB_PI = 3.14159265358979323846;
-const float AOB_HALF_PI = 1.57079632679489661923;
+// Needs prologue.glsl (AOB_PI, AOB_HALF_PI).
 
 struct AobSlice {
     vec2 step_vec;       // screen step of the positive side (whole texels)
@@ -49,12 +47,3 @@ AobSlice aob_slice(vec2 dir, float step_px, float step_jitter, vec3 v, vec3 n) {
     s.sin_gamma = projects ? (nv >= 0.0 ? no * inv_length : (no >= 0.0 ? 1.0 : -1.0)) : 0.0;
     return s;
 }
-
-// The unit normal, or the viewer-facing normal for a zero-length or non-finite one (corrupt texels).
-vec3 aob_safe_normal(vec3 n) {
-    float n2 = dot(n, n);
-    return (n2 > 1e-12 && !isinf(n2)) ? n * inversesqrt(n2) : vec3(0.0, 0.0, 1.0);
-}
-
-// Non-finite or non-positive depth is background (NaN, inf and 0 all land here).
-bool aob_depth_is_background(float z) { return !(z > 0.0) || isinf(z); }

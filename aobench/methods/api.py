@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from aobench.definition import AODefinition
+from aobench.definition import FALLOFFS, WEIGHTINGS, AODefinition, Falloff, Weighting
 from aobench.gbuffer import CHANNELS, GBuffer
 from aobench.methods.params import (
     DeclarationError,
@@ -36,8 +36,6 @@ from aobench.scene import Camera, Scene
 
 BACKENDS = ("gl", "mitsuba")
 KINDS = ("method", "post")
-WEIGHTINGS = ("uniform", "cosine")
-FALLOFFS = ("none", "linear", "quadratic")
 
 
 @dataclass(frozen=True)
@@ -50,8 +48,8 @@ class Estimate:
     Alchemy, HBAO+-style), so only a calibrated error is meaningful for it.
     """
 
-    weighting: str | None = None
-    falloff: str | None = None
+    weighting: Weighting | None = None
+    falloff: Falloff | None = None
     obscurance: bool = False
 
     def definition(self, experiment: AODefinition) -> AODefinition | None:
@@ -78,9 +76,12 @@ class Estimate:
             raise DeclarationError(f"method {owner!r}: estimates falloff must be one of {FALLOFFS}")
 
 
-def gl_texture_data(channel: np.ndarray) -> np.ndarray:
+def gl_texture_data(channel: np.ndarray | None) -> np.ndarray:
     """A G-buffer channel as a shader sees it: float32, bottom-first, non-finite values (the NaN
-    background included) replaced by 0. NumPy oracles of shaders start from this too."""
+    background included) replaced by 0. NumPy oracles of shaders start from this too. A channel
+    the G-buffer was rendered without (None) is a ValueError."""
+    if channel is None:
+        raise ValueError("the G-buffer was rendered without a channel this method reads")
     a = np.asarray(channel, dtype=np.float32)[::-1]
     return np.where(np.isfinite(a), a, np.float32(0.0))
 

@@ -11,6 +11,7 @@ none: an open plane reads 1 and a groove is darker near its crease.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from aobench.scene import Scene, scene_from_dict
 
 # Tiny scenes with background, contact creases and a wide depth range, and an open plane; small
 # enough that the contract takes a second or two.
-TINY_SCENES = {
+TINY_SCENES: dict[str, dict[str, Any]] = {
     "sphere_on_plane": {
         "objects": [
             {"shape": "plane", "size": [6, 6]},
@@ -152,7 +153,7 @@ def check_parameters(cls: type[Method]) -> list[Check]:
 
 
 def check_output(cls: type[Method], ctx, definition: AODefinition | None = None) -> list[Check]:
-    definition = definition or AODefinition(radius=1.0, falloff="linear", weighting="uniform")
+    definition = definition or AODefinition()  # the default definition (aobench/definition.py)
     checks = []
     method = cls()
     params = {"seed": 7} if any(p.name == "seed" for p in cls.params) else {}
@@ -238,7 +239,7 @@ def check_post_output(cls: type[Method], ctx, definition: AODefinition | None = 
     from aobench.gbuffer import GBufferRenderer
     from aobench.methods.post import apply_post
 
-    definition = definition or AODefinition(radius=1.0, falloff="linear", weighting="uniform")
+    definition = definition or AODefinition()  # the default definition (aobench/definition.py)
     renderer = GBufferRenderer(ctx)
     post = cls()
     checks = []

@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from aobench.methods.api import Frame, Pass, gl_texture_data
+from aobench.methods.api import Frame, Method, Pass, gl_texture_data
 from aobench.methods.screen_pass import GLScreenMethod
 from aobench.runtime.gl import release_gl
 
@@ -122,8 +122,9 @@ def source_texture(ctx, accessibility: np.ndarray):
     return tex
 
 
-def apply_post(post: PostPass, frame: Frame, params: Mapping[str, Any], accessibility: np.ndarray) -> np.ndarray:
-    """Run ``post`` once on ``accessibility`` (resolving ``params``); its output image."""
+def apply_post(post: Method, frame: Frame, params: Mapping[str, Any], accessibility: np.ndarray) -> np.ndarray:
+    """Run ``post`` (a method of kind "post", usually a PostPass) once on ``accessibility`` (resolving
+    ``params``); its output image."""
     tex = source_texture(frame.ctx, accessibility)
     frame.source = tex
     p = post.prepare(frame, type(post).resolve(params, frame.definition))

@@ -146,11 +146,12 @@ def _vet(items: list[tuple[str, str]]) -> None:
     ready: dict[tuple[str, str], float] = {}
     with selectors.DefaultSelector() as sel:
         for item, proc in procs.items():
+            assert proc.stdout is not None  # stdout=PIPE
             sel.register(proc.stdout, selectors.EVENT_READ, item)
         while sel.get_map():
             for key, _ in sel.select(timeout=0.1):
                 item = key.data
-                chunk = os.read(key.fileobj.fileno(), 65536)  # not readline: a plugin may print no newline
+                chunk = os.read(key.fd, 65536)  # not readline: a plugin may print no newline
                 if not chunk:  # the child is gone
                     sel.unregister(key.fileobj)
                     continue
@@ -171,6 +172,7 @@ def _vet(items: list[tuple[str, str]]) -> None:
                     )
     for item, proc in procs.items():
         proc.wait()
+        assert proc.stdout is not None
         proc.stdout.close()
         if item in _VETTED:
             continue
@@ -237,6 +239,8 @@ def _import_folder(folder: Path) -> str:
         spec = importlib.util.spec_from_file_location(
             name, folder / "__init__.py", submodule_search_locations=[str(folder)]
         )
+        if spec is None or spec.loader is None:  # only for a file no import loader reads; __init__.py is one
+            raise ImportError(f"cannot import {folder / '__init__.py'} as a package")
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from operator import methodcaller
 from pathlib import Path
 from string import Template
 
@@ -31,6 +32,6 @@ def new_method(name: str, directory: str | Path) -> Path:
     }
     folder.mkdir(parents=True)
     for target, template in files.items():
-        text = Template((_HERE / template).read_text()).substitute(values)
-        atomic_write(folder / target, lambda fh, text=text: fh.write(text.encode()))
+        data = Template((_HERE / template).read_text()).substitute(values).encode()
+        atomic_write(folder / target, methodcaller("write", data))
     return folder

@@ -1,4 +1,4 @@
-"""Build a Mitsuba 3 scene that sees exactly what the rasterizer sees.
+"""Build a Mitsuba 3 scene that sees exactly what the rasterizer sees (its primary hits: hits.py).
 
 The meshes are placed in the camera's view space (the same float64 camera-relative
 transform the G-buffer uses, then float32), and the sensor sits at the origin looking
@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from aobench.geometry import clip_triangles, cube_half_spaces
 from aobench.runtime import select_mitsuba_variant
 from aobench.scene import Camera, Scene
 
@@ -40,8 +41,9 @@ def sensor_dict(camera: Camera) -> dict[str, Any]:
     }
 
 
-CLIP_TRIGGER = 64.0
-"""A triangle is cut to the reach box only if a corner lies beyond this many reaches from the camera."""
+CLIP_REACH_TRIGGER = 64.0
+"""A triangle is cut to the reach cube only if a corner lies beyond this many reaches from the camera
+(not the G-buffer's CLIP_FRUSTUM_TRIGGER, a multiple of the view frustum)."""
 
 
 def _clip_to_reach(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, reach: float):
@@ -53,25 +55,14 @@ def _clip_to_reach(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray 
     (far plane plus AO radius) can be seen or reached by an AO ray, so the cut changes no result.
     Returns a triangle soup (vertices, faces, normals) when something was cut, else the input.
     """
-    from aobench.gbuffer.raster import _clip_polygon
-
     corners = vertices[faces]
-    huge = (np.abs(corners) > CLIP_TRIGGER * reach).any(axis=(1, 2))
+    huge = (np.abs(corners) > CLIP_REACH_TRIGGER * reach).any(axis=(1, 2))
     if not huge.any():
         return vertices, faces, normals
-    planes = np.array(
-        [[-1, 0, 0, reach], [1, 0, 0, reach], [0, -1, 0, reach], [0, 1, 0, reach], [0, 0, -1, reach], [0, 0, 1, reach]],
-        dtype=np.float64,
-    )
     corner_normals = normals[faces] if normals is not None else np.zeros_like(corners)
-    tris, tri_normals = [corners[~huge]], [corner_normals[~huge]]
-    for i in np.flatnonzero(huge):
-        pts, att = _clip_polygon(list(corners[i]), list(corner_normals[i]), planes)
-        for k in range(1, len(pts) - 1):
-            tris.append(np.array([[pts[0], pts[k], pts[k + 1]]]))
-            tri_normals.append(np.array([[att[0], att[k], att[k + 1]]]))
-    soup = np.concatenate(tris).reshape(-1, 3)
-    soup_normals = np.concatenate(tri_normals).reshape(-1, 3) if normals is not None else None
+    tris, tri_normals, _ = clip_triangles(corners, corner_normals, huge, cube_half_spaces(reach))
+    soup = tris.reshape(-1, 3)
+    soup_normals = tri_normals.reshape(-1, 3) if normals is not None else None
     if soup_normals is not None:
         soup_normals /= np.maximum(np.linalg.norm(soup_normals, axis=1, keepdims=True), 1e-30)
     return soup, np.arange(len(soup), dtype=np.int64).reshape(-1, 3), soup_normals
@@ -121,77 +112,3 @@ def mitsuba_scene(
         d[f"mesh{i}_{obj.name}"] = _mesh(obj, camera, bsdf_obj, camera.far + radius)
     d.update(extra or {})
     return mi.load_dict(d)
-
-
-def pixel_centre_rays(mi_scene, camera: Camera):
-    """One primary ray per pixel centre, pixels in row-major order from the top-left."""
-    return pixel_centre_rays_range(mi_scene, camera, 0, camera.width * camera.height)
-
-
-def pixel_centre_rays_range(mi_scene, camera: Camera, first: int, count: int, offset: tuple[float, float] = (0, 0)):
-    """Primary rays through the centres of pixels first .. first + count - 1 (row-major from the top-left),
-    optionally moved by ``offset`` pixels."""
-    import drjit as dr
-    import mitsuba as mi
-
-    w, h = camera.resolution
-    idx = dr.arange(mi.UInt32, count) + dr.opaque(mi.UInt32, first)
-    x = mi.Float(idx % w) + (0.5 + offset[0])
-    y = mi.Float(idx // w) + (0.5 + offset[1])
-    sensor = mi_scene.sensors()[0]
-    ray, _ = sensor.sample_ray(
-        time=0.0,
-        sample1=0.5,
-        sample2=mi.Point2f(x / w, y / h),
-        sample3=mi.Point2f(0.5, 0.5),
-    )
-    return ray
-
-
-NUDGE_PX = (1e-3, 7e-4)  # pixels: far below any AO variation, far above a ray's rounding
-
-
-def pixel_centre_hits(mi_scene, camera: Camera, first: int = 0, count: int | None = None):
-    """Primary hits through the centres of pixels first .. first + count - 1 (default: every pixel):
-    (SurfaceInteraction3f, Ray3f), the ray being the one that made each hit.
-
-    The one primary-ray function of aobench: the reference (aobench.reference.integrator) and the
-    G-buffer cross-checks (primary_hits) both see exactly these hits. Mitsuba's ray-triangle test is
-    not watertight: a ray through a shared vertex or along a shared edge can pass between the
-    triangles (the stress suite: 2 of 9 rays around an icosphere vertex, seen from the sphere's
-    centre, where the G-buffer has a hit). A miss is tried once more with the pixel position moved
-    by NUDGE_PX; true background misses again.
-    """
-    import drjit as dr
-
-    count = camera.width * camera.height - first if count is None else count
-    ray = pixel_centre_rays_range(mi_scene, camera, first, count)
-    si = mi_scene.ray_intersect(ray)
-    nudged = pixel_centre_rays_range(mi_scene, camera, first, count, offset=NUDGE_PX)
-    missed = ~si.is_valid()
-    si_nudged = mi_scene.ray_intersect(nudged, active=missed)
-    retry = missed & si_nudged.is_valid()
-    return dr.select(retry, si_nudged, si), dr.select(retry, nudged, ray)
-
-
-def primary_hits(scene: Scene, camera: Camera, mi_scene=None) -> dict[str, np.ndarray]:
-    """Mitsuba's primary hits through pixel centres: view_depth, view_normal and mask, rows top-first.
-
-    The same arrays as the G-buffer, from ray tracing instead of rasterization, and the same hits
-    as the reference's (pixel_centre_hits); used to check that both see the same surface point in
-    every pixel.
-    """
-    from aobench.reference.estimator import facing_normals
-
-    mi_scene = mi_scene if mi_scene is not None else mitsuba_scene(scene, camera)
-    si, ray = pixel_centre_hits(mi_scene, camera)
-    w, h = camera.resolution
-    mask = np.asarray(si.is_valid()).reshape(h, w)
-    # drjit 3-vectors convert to (3, N) arrays
-    p = np.asarray(si.p).T.reshape(h, w, 3)
-    n = np.asarray(facing_normals(si, ray)[1]).T.reshape(h, w, 3)
-    depth = (-p[..., 2]).astype(np.float32)
-    depth[~mask] = np.nan
-    normal = n.astype(np.float32)
-    normal[~mask] = np.nan
-    return {"view_depth": depth, "view_normal": normal, "mask": mask}

@@ -2,7 +2,8 @@
 definition and the ground truth").
 
 Shared by the wavefront reference (integrator.py) and the Mitsuba integrator plugin
-(plugin.py), so both compute exactly the same definition.
+(plugin.py), so both compute exactly the same definition; both start from the primary hits and
+facing normals of aobench.mitsuba.hits.
 """
 
 from __future__ import annotations
@@ -13,14 +14,6 @@ OFFSET_POINT = 2.0**-17
 """AO ray origins move this much times max|p| (64 float32 ulps) ..."""
 OFFSET_EDGE = 2.0**-20
 """... plus this much times the hit triangle's longest edge (8 ulps): ray_offset."""
-
-
-def facing_normals(si, ray):
-    """Geometric and shading normals flipped to the side the ray came from (the G-buffer's rule)."""
-    import drjit as dr
-
-    back = dr.dot(si.n, ray.d) > 0
-    return dr.select(back, -si.n, si.n), dr.select(back, -si.sh_frame.n, si.sh_frame.n)
 
 
 def ray_offset(si):
@@ -64,7 +57,9 @@ def sample_accessibility(mi_scene, p, n_geo, n_shading, offset, local_dir, defin
     under = dr.dot(d, n_geo) < 0
     radius = definition.radius
     ray = mi.Ray3f(p + n_geo * offset, d)
-    ray.maxt = mi.Float(radius)  # Ray3f(o, d, x) would read x as the time, not maxt
+    # Ray3f(o, d, x) would read x as the time, not maxt. (mypy: the stubs type maxt as drjit.auto.ad.Float,
+    # the variant-free alias; mi.Float is the active variant's concrete Float.)
+    ray.maxt = mi.Float(radius)  # type: ignore[assignment]
     if definition.falloff == "none":
         return dr.select(under | mi_scene.ray_test(ray, ~under), mi.Float(0.0), mi.Float(1.0))
     pi = mi_scene.ray_intersect_preliminary(ray, active=~under)

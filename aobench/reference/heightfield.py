@@ -91,7 +91,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from aobench.definition import AODefinition
+from aobench.definition import FALLOFFS, AODefinition
 from aobench.gbuffer import GBuffer
 from aobench.reference.integrator import (
     DEFAULT_MAX_SPP,
@@ -377,7 +377,7 @@ class HeightfieldTracer:
         n = np.ascontiguousarray(surface.normal[surface.pixel], dtype=np.float32)
         self.hit_normal = mi.Vector3f(n[:, 0], n[:, 1], n[:, 2])
 
-    def pass_rays(self, start: int, count: int, spp: int, pass_index: int, seed: int):
+    def pass_rays(self, start: int, count: int, spp: int, pass_index: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """(pixel (N,) uint32, view-space directions (3, N) float32) of the ``spp`` samples of pass
         ``pass_index`` of hit pixels start .. start + count - 1: the Mitsuba reference's sampler (the
         same pixel ids, pass seeds and warps), turned into view space by Mitsuba's own frame of the
@@ -403,7 +403,7 @@ class HeightfieldTracer:
     def trace_samples(self, pixel: np.ndarray, d: np.ndarray, spp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """trace's (hit distance, hit), and the mean of 1 - V W(t) over each run of ``spp`` rays
         (1 where nothing is hit)."""
-        from aobench.reference.heightfield_kernel import FALLOFFS, trace_rays
+        from aobench.reference.heightfield_kernel import trace_rays
 
         s = self.surface
         frame = np.array([s.width, s.height, s.focal_px, s.near, self.definition.radius, self.border == "open"], float)

@@ -18,7 +18,7 @@ import numpy as np
 
 # GNU OpenMP, numba's default threading layer on Linux, does not survive a fork, and the report forks
 # (aobench/report/parallel.py) in processes that may have traced a height-field reference before
-numba.config.THREADING_LAYER = "forksafe"
+numba.config.THREADING_LAYER = "forksafe"  # type: ignore[attr-defined]  # set from the environment at import
 
 _INF = math.inf
 
@@ -191,7 +191,7 @@ def trace_ray(k, dx, dy, dz, position, facet, planes, joined, bounds, chain, lev
             return _INF, False
 
 
-FALLOFFS = ("none", "linear", "quadratic")  # the codes of trace_rays' ``falloff``
+# trace_rays' ``falloff`` is an index into FALLOFFS (aobench/definition.py): 0 none, 1 linear, 2 quadratic
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")

@@ -1,6 +1,6 @@
 """The reference AO integrator: progressive, noise-aware, pixel-aligned with the G-buffer.
 
-1. Primary rays through pixel centres (aobench.mitsuba.scene.pixel_centre_hits), in row chunks;
+1. Primary rays through pixel centres (aobench.mitsuba.hits.pixel_centre_hits), in row chunks;
    only hit pixels are kept (their position, facing geometric and shading normals, AO ray offset).
 2. Hits whose hemisphere reaches no geometry within R are certified (certify.py): their exact
    value is known and they trace no AO rays.
@@ -22,12 +22,14 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from aobench.definition import DEFAULT_MAX_SPP, DEFAULT_TARGET_STDERR, AODefinition
+from aobench.mitsuba import facing_normals, mitsuba_scene, pixel_centre_hits
 from aobench.reference.certify import certify_open
-from aobench.reference.estimator import facing_normals, ray_offset, sample_accessibility
+from aobench.reference.estimator import ray_offset, sample_accessibility
 from aobench.reference.sampling import hemisphere, pass_unit_square
 from aobench.scene import Camera, Scene
 
@@ -126,8 +128,6 @@ def trace_primary(mi_scene, camera: Camera, ray_budget: int = DEFAULT_RAY_BUDGET
     import drjit as dr
     import mitsuba as mi
 
-    from aobench.mitsuba.scene import pixel_centre_hits
-
     w, h = camera.resolution
     keys = ("pixel", "points", "normals_geo", "normals_shading", "offsets", "shape", "prim")
     parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
@@ -140,7 +140,7 @@ def trace_primary(mi_scene, camera: Camera, ray_budget: int = DEFAULT_RAY_BUDGET
         shape = dr.zeros(mi.UInt32, count)
         for i, s in enumerate(shapes):
             shape = dr.select(si.shape == mi.ShapePtr(s), i, shape)
-        hit = dr.compress(si.is_valid())
+        hit: Any = dr.compress(si.is_valid())  # a UInt32 of hit lanes (drjit's stubs return object)
         if dr.width(hit) == 0:
             continue
         values = [
@@ -287,7 +287,6 @@ def trace_reference(
     ``progress(passes, mean_stderr)`` is called after every pass. ``certify=False`` samples every
     hit pixel, certified or not (for tests of the estimator itself).
     """
-    from aobench.mitsuba import mitsuba_scene
     from aobench.runtime import select_mitsuba_variant
 
     check_stopping_rule(target_stderr, max_spp, spp_per_pass)

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import functools
 
-from aobench.definition import AODefinition
-from aobench.reference.estimator import facing_normals, ray_offset, sample_accessibility
+from aobench.definition import DEFAULT_FALLOFF, DEFAULT_RADIUS, DEFAULT_WEIGHTING, AODefinition
+from aobench.mitsuba.hits import facing_normals
+from aobench.reference.estimator import ray_offset, sample_accessibility
 from aobench.reference.sampling import hemisphere
 
 PLUGIN_NAME = "aobench_ao"
@@ -30,9 +31,9 @@ def register_mitsuba_plugin(variant: str) -> str:
         def __init__(self, props):
             super().__init__(props)
             self.definition = AODefinition(
-                radius=float(props.get("radius", 1.0)),
-                falloff=str(props.get("falloff", "linear")),
-                weighting=str(props.get("weighting", "uniform")),
+                radius=float(props.get("radius", DEFAULT_RADIUS)),
+                falloff=str(props.get("falloff", DEFAULT_FALLOFF)),
+                weighting=str(props.get("weighting", DEFAULT_WEIGHTING)),
             )
 
         def sample(self, scene, sampler, ray, medium=None, active=True):

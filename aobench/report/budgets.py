@@ -169,9 +169,9 @@ def leaderboard(views: dict[str, dict[str, list[Setting]]], budgets: tuple[float
             geomean[b] = geometric_mean(errors)
             covered[b] = len(errors)
         volumes = [
-            settings_hypervolume(by_method[method], refs[v])
+            settings_hypervolume(by_method[method], ref)
             for v, by_method in views.items()
-            if by_method.get(method) and refs[v] is not None
+            if by_method.get(method) and (ref := refs[v]) is not None
         ]
         rows.append((method, geomean, covered, float(np.mean(volumes)) if volumes else math.nan, len(volumes)))
     ranks: dict[str, dict[float, int | None]] = {m: {} for m in methods}

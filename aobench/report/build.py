@@ -23,6 +23,7 @@ from aobench.fileio import atomic_write
 from aobench.report import document as doc
 from aobench.report.figures import DEFAULT_FORMATS, SavedFigure, figure_paths, native_format, save_figure, save_image
 from aobench.report.tables import Table
+from aobench.results import layout
 
 
 def slug(*parts: str) -> str:
@@ -52,11 +53,11 @@ class Files:
 
     @property
     def figures_dir(self) -> Path:
-        return self.out / "report" / "figures"
+        return self.out / layout.REPORT_FILES / "figures"
 
     @property
     def tables_dir(self) -> Path:
-        return self.out / "report" / "tables"
+        return self.out / layout.REPORT_FILES / "tables"
 
     def table(self, table: Table) -> doc.TableBlock:
         paths = table.write(self.tables_dir)
@@ -118,8 +119,8 @@ class Files:
         self.draw_figures()  # report.html embeds the figures
         self.say("writing report.md and report.html")
         self.out.mkdir(parents=True, exist_ok=True)
-        self.markdown = self.out / "report.md"
-        self.html = self.out / "report.html"
+        self.markdown = self.out / layout.REPORT_MARKDOWN
+        self.html = self.out / layout.REPORT_HTML
         listing = self.listing()
         blocks = [*blocks, doc.Heading(2, "Files"), doc.Items(listing)]
         _atomic_text(self.markdown, doc.to_markdown(blocks, self.out))

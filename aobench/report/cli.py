@@ -60,6 +60,20 @@ def print_progress(message: str) -> None:
     print(f"aobench report: {message}", file=sys.stderr, flush=True)
 
 
+def report_after_run(run_dir: Path, progress: bool | None = None) -> None:
+    """report.md and report.html of a run that just ended, as ``aobench run`` and ``aobench.run(report=True)``
+    write them: the report's steps on stderr when ``progress`` (None: when stderr is a terminal). A run
+    whose report cannot be made still succeeded, so a UserError here is a warning, not a failure."""
+    from aobench.report.run_report import report_run
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    try:
+        report_run(run_dir, progress=print_progress if progress else None)
+    except UserError as exc:
+        print(f"aobench: warning: no report: {exc}", file=sys.stderr)
+
+
 def terminal_progress():
     """print_progress when stderr is a terminal (a log or a pipe gets none)."""
     return print_progress if sys.stderr.isatty() else None
@@ -93,6 +107,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     kinds = sorted({p.suffix[1:].upper() for f in files.figures for p in f.paths.values()})
+    assert files.html is not None  # Files.write_documents wrote it
     print(
         f"wrote {files.markdown} and {files.html.name} ({len(files.figures)} figures as {', '.join(kinds) or 'none'}; "
         f"{len(files.tables) // 2} tables as CSV and LaTeX) under {files.out}"

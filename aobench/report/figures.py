@@ -9,8 +9,10 @@ PNG (and its PDF is converted from that).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 from aobench.fileio import atomic_write
 from aobench.report.raster import PNG_COMPRESS_LEVEL
@@ -63,7 +65,7 @@ def save_figure(
     paths = figure_paths(folder, name, "svg", formats)
     svg = fig.svg().encode()
     for fmt, path in paths.items():
-        atomic_write(path, lambda fh, fmt=fmt: fh.write(svg if fmt == "svg" else _converted(svg, fmt)))
+        atomic_write(path, _svg_writer(svg, fmt))
     return SavedFigure(name, paths, caption, alt)
 
 
@@ -88,8 +90,13 @@ def save_image(
         svg = wrapper.svg().encode()
         for fmt in ("svg", "pdf"):
             if fmt in paths:
-                atomic_write(paths[fmt], lambda fh, fmt=fmt: fh.write(svg if fmt == "svg" else _converted(svg, fmt)))
+                atomic_write(paths[fmt], _svg_writer(svg, fmt))
     return SavedFigure(name, paths, caption, alt)
+
+
+def _svg_writer(svg: bytes, fmt: str) -> Callable[[BinaryIO], object]:
+    """Writes ``svg`` as ``fmt``, converting it inside atomic_write (a failed conversion leaves no file)."""
+    return lambda fh: fh.write(svg if fmt == "svg" else _converted(svg, fmt))
 
 
 def _converted(svg: bytes, fmt: str) -> bytes:

@@ -12,10 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aobench.timing import median_ci
-
-# The protocol's default rel_ci (README "Timing"): a run folder whose experiment omits it used this.
-DEFAULT_REL_CI = 0.05
+# DEFAULT_REL_CI: the protocol's default (docs/timing.md): a run folder whose experiment omits it used this
+from aobench.timing import DEFAULT_REL_CI, median_ci
 
 # Two runs' calibration kernels agree when their ratio's 95% interval reaches within this of 1: the
 # same 10% the runner allows the kernel to spread within one run before it calls the run unreliable.

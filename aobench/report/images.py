@@ -235,6 +235,7 @@ class GridMaps:
 
         # The scored pixels of the worker's metrics: hit in the reference and in the G-buffer (the
         # method's output is NaN exactly off the G-buffer), so the map's mean is the stored flip.
+        assert cell.accessibility is not None and self.reference is not None and self.mask is not None  # an error map
         return flip_map(cell.accessibility, self.reference, self.mask & np.isfinite(cell.accessibility))
 
 
@@ -269,6 +270,7 @@ def grid_maps(reference: dict[str, np.ndarray] | None, cells: list[Cell]) -> Gri
             maps.delta_es.append(None)
             maps.windows.append(None)
             continue
+        assert ref_mask is not None and ref_lab is not None  # read with ref_acc
         err = signed_error(acc, ref_acc, ref_mask)
         maps.errors.append(err)
         de = delta_e_2000_lab(linear_to_lab(np.nan_to_num(composite_linear(acc))), ref_lab)
@@ -365,20 +367,23 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
             continue
         cells[0][j] = (mapped(acc, "gray", 0.0, 1.0), 0, 0, cw, ch)
         comp = maps.composites[j]
+        assert comp is not None  # every image has its composite
         srgb = np.round(np.clip(np.nan_to_num(comp), 0.0, 1.0) * 255).astype(np.uint8)
         srgb[~np.isfinite(comp).all(axis=-1)] = background
         cells[4][j] = (srgb, 0, 0, cw, ch)
-        if maps.errors[j] is None:
+        err, flip, window, de = maps.errors[j], maps.flips[j], maps.windows[j], maps.delta_es[j]
+        if err is None:
             for r in (1, 2, 3, 5):
                 texts[(r, j)] = "the reference" if j == 0 else "no reference"
             continue
-        cells[1][j] = (mapped(maps.errors[j], ERROR_CMAP, -error_range, error_range), 0, 0, cw, ch)
-        if maps.flips[j] is not None:
-            cells[2][j] = (mapped(maps.flips[j], FLIP_CMAP, 0.0, 1.0), 0, 0, cw, ch)
+        assert window is not None and de is not None and maps.reference is not None  # made with the error map
+        cells[1][j] = (mapped(err, ERROR_CMAP, -error_range, error_range), 0, 0, cw, ch)
+        if flip is not None:
+            cells[2][j] = (mapped(flip, FLIP_CMAP, 0.0, 1.0), 0, 0, cw, ch)
             notes[(2, j)] = f"mean {mean_flip[j - 1]:.3g}"
         else:
             texts[(2, j)] = "no flip-evaluator"
-        row, col, size = maps.windows[j]
+        row, col, size = window
         crop = np.concatenate(
             [acc[row : row + size, col : col + size], np.full((size, 1), np.nan), maps.reference[row : row + size, col : col + size]],
             axis=1,
@@ -387,7 +392,7 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
         zh, zw = crop.shape[0] * k, crop.shape[1] * k
         cells[3][j] = (mapped(crop, "gray", 0.0, 1.0), (cw - zw) // 2, (ch - zh) // 2, zw, zh)
         notes[(3, j)] = f"{size} px at ({col}, {row}), x{k}"
-        cells[5][j] = (mapped(maps.delta_es[j], DELTA_E_CMAP, 0.0, de_range), 0, 0, cw, ch)
+        cells[5][j] = (mapped(de, DELTA_E_CMAP, 0.0, de_range), 0, 0, cw, ch)
         notes[(5, j)] = f"mean {mean_de[j - 1]:.3g}"
 
     which = "shared by every view" if scale.shared else "this view's own"
@@ -421,20 +426,22 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
         for j in range(n):
             x = left + j * (cw + CELL_GAP_PX)
             fig.box(x, y, cw, ch, BACKGROUND)
-            if cells[r][j] is not None:
-                pixels, dx, dy, iw, ih = cells[r][j]
+            placed = cells[r][j]
+            if placed is not None:
+                pixels, dx, dy, iw, ih = placed
                 fig.image(pixels, x + dx, y + dy, iw, ih)
             if (r, j) in texts:
                 parts = texts[(r, j)].split("\n")
                 fig.text_lines(x + cw / 2, y + ch / 2 - len(parts) * line / 2, parts)
             if (r, j) in notes:
                 fig.text(x + cw / 2, y + ch + FONT_PX, notes[(r, j)], "middle")
-            if r == 0 and maps.windows[j] is not None:
-                wr, wc, size = maps.windows[j]
+            window = maps.windows[j]
+            if r == 0 and window is not None:
+                wr, wc, size = window
                 fig.rectangle(x + wc * sx + 1, y + wr * sy + 1, size * sx - 2, size * sy - 2, ZOOM_COLOUR)
         if r in bars:
-            cmap_name, vmin, vmax, label, extend = bars[r]
-            fig.colour_bar(left + grid_w + 2 * pad, y, ch, raster.lut(cmap_name), vmin, vmax, label, extend)
+            cmap_name, vmin, vmax, bar_label, extend = bars[r]
+            fig.colour_bar(left + grid_w + 2 * pad, y, ch, raster.lut(cmap_name), vmin, vmax, bar_label, extend)
     if footer_lines:
         fig.text_lines(pad, y0 + rows * row_h, footer_lines, "start")
     return fig, GridStats(mean_de, error_range, de_range, mean_flip)

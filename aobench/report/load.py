@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from aobench.definition import DEFAULT_RADIUS, AODefinition
 from aobench.errors import UserError
+from aobench.results import layout
 from aobench.results.folder import read_manifest, read_results
 
 # Listing every missing setting of a large sweep would bury the report: this many, then a count.
@@ -54,7 +56,7 @@ class RunFolder:
     @property
     def definitions(self) -> list[dict[str, Any]]:
         """Every AO definition the run scored against, as the manifest records them."""
-        return list(self.manifest.get("definitions") or [{"radius": 1.0, "falloff": "linear", "weighting": "uniform"}])
+        return list(self.manifest.get("definitions") or [AODefinition().as_dict()])
 
     @property
     def machine(self) -> dict[str, Any]:
@@ -90,17 +92,18 @@ class RunFolder:
             & (t["ao_weighting"] == d["weighting"])
         ]
 
-    def reference_file(self, view: View) -> Path:
-        """images/<view>/reference.npz for the primary definition, reference-r<R>-<falloff>-<weighting>.npz else."""
+    def reference_file(self, view: View, kind: str = layout.REFERENCE) -> Path:
+        """images/<view>/reference.npz for the primary definition, reference-r<R>-<falloff>-<weighting>.npz
+        else (aobench/results/layout.py names them for the writer too); ``kind`` heightfield: the
+        height-field reference's."""
         d = view.definition
-        name = "reference" if d == self.definition else f"reference-r{d['radius']:g}-{d['falloff']}-{d['weighting']}"
-        return self.path / "images" / view.id / f"{name}.npz"
+        stem = layout.reference_stem(kind, view.id, d["radius"], d["falloff"], d["weighting"], d == self.definition)
+        return self.path / layout.npz(stem)
 
     def heightfield_file(self, view: View) -> Path:
         """images/<view>/heightfield.npz (the height-field reference) for the primary definition,
-        heightfield-r<R>-<falloff>-<weighting>.npz else (README, "Error decomposition")."""
-        reference = self.reference_file(view)
-        return reference.with_name(reference.name.replace("reference", "heightfield", 1))
+        heightfield-r<R>-<falloff>-<weighting>.npz else (docs/definition.md, "The height-field reference")."""
+        return self.reference_file(view, layout.HEIGHTFIELD)
 
     def method_defaults(self, method: str) -> dict[str, Any] | None:
         """The method's declared defaults, resolved for the run's definition (from the manifest)."""
@@ -128,7 +131,7 @@ class View:
 
     def _definition(self) -> tuple:
         d = self.definition
-        return (float(d.get("radius", 1.0)), d.get("falloff"), d.get("weighting"))
+        return (float(d.get("radius", DEFAULT_RADIUS)), d.get("falloff"), d.get("weighting"))
 
     @property
     def key(self) -> str:

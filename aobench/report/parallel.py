@@ -15,7 +15,7 @@ import os
 import sys
 import threading
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 MAX_PROCESSES = 2  # the report's target machine: 2 cores (README "Reports", "Speed")
 
@@ -32,7 +32,9 @@ def processes() -> int:
     return max(1, min(MAX_PROCESSES, cores))
 
 
-def run_jobs(jobs: list[Callable[[], None]], pinned: list[Callable[[], None]] = (), workers: int | None = None) -> None:
+def run_jobs(
+    jobs: list[Callable[[], None]], pinned: Sequence[Callable[[], None]] = (), workers: int | None = None
+) -> None:
     """Run every job once, in this process and ``workers - 1`` forked children (default
     :func:`processes`); ``pinned`` jobs run in this process only, first: those that call into a
     native thread pool, which does not survive a fork (FLIP's OpenMP threads: a forked child that

@@ -26,7 +26,10 @@ def font(size: int = FONT_PX):
 
     from PIL import ImageFont
 
-    package = Path(importlib.util.find_spec("matplotlib").origin).parent
+    spec = importlib.util.find_spec("matplotlib")
+    if spec is None or spec.origin is None:
+        raise ModuleNotFoundError("matplotlib (whose DejaVu Sans the report's text is set in) is not installed")
+    package = Path(spec.origin).parent
     return ImageFont.truetype(str(package / "mpl-data" / "fonts" / "ttf" / "DejaVuSans.ttf"), size)
 
 
@@ -42,7 +45,8 @@ def lut(cmap_name: str) -> np.ndarray:
 
 def hex_rgb(colour: str) -> tuple[int, int, int]:
     colour = colour.lstrip("#")
-    return tuple(int(colour[i : i + 2], 16) for i in (0, 2, 4))
+    r, g, b = (int(colour[i : i + 2], 16) for i in (0, 2, 4))
+    return r, g, b
 
 
 def colour_mapped(values: np.ndarray, cmap_name: str, vmin: float, vmax: float, bad: str) -> np.ndarray:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aobench.definition import FALLOFF_MEANINGS, WEIGHTING_MEANINGS
 from aobench.errors import UserError
 from aobench.report import analysis as an
 from aobench.report import budgets as bu
@@ -41,18 +42,12 @@ from aobench.report.load import RunFolder, View, load_run, machine_text
 from aobench.report.plots import sweep_figure, time_error_figure, timing_label
 from aobench.report.tables import Column, Table, format_value, signed
 from aobench.results import flip_map_file
+from aobench.timing import DEFAULT_MAX_REPEATS
 
 ERROR_SCALES = ("shared", "per-view")
 
-FALLOFF_TEXT = {
-    "none": "none (W = 1)",
-    "linear": "linear (W = max(0, 1 - d/R), the HBAO paper's)",
-    "quadratic": "quadratic (W = max(0, 1 - d^2/R^2), HBAO+'s)",
-}
-WEIGHTING_TEXT = {
-    "uniform": "uniform (k = 1, Z = 2 pi: solid angle, the HBAO paper's)",
-    "cosine": "cosine (k = cos theta, Z = pi: GTAO's)",
-}
+FALLOFF_TEXT = {name: f"{name} ({meaning})" for name, meaning in FALLOFF_MEANINGS.items()}
+WEIGHTING_TEXT = {name: f"{name} ({meaning})" for name, meaning in WEIGHTING_MEANINGS.items()}
 AO_FORMULA = "A(x) = 1 - (1/Z) * integral over the hemisphere of V(x,w) W(d(x,w)) k(w) dw"
 
 # The error metrics of the summary table, in this order, where the run computed them.
@@ -95,7 +90,9 @@ def write_report(
 
 def report_run(run_dir: str | Path, progress=None) -> Path:
     """The report of a run folder, written into it (what ``aobench run`` calls at the end); report.html."""
-    return write_report(run_dir, progress=progress).html
+    html = write_report(run_dir, progress=progress).html
+    assert html is not None  # Files.write_documents wrote it
+    return html
 
 
 class ViewAnalysis:
@@ -324,7 +321,7 @@ def timing_blocks(run: RunFolder, files: Files) -> list:
             f"Machine: {machine_text(run.machine)}. GL renderer: {run.renderer}. Protocol (README \"Timing\"): "
             f"{timing.get('warmup', '?')} discarded warm-up run(s) (the first compiles the shader), then at least "
             f"{timing.get('repeats', '?')} timed runs, more until the 95% bootstrap interval of the median lies "
-            f"within ±{limit * 100:g}% of it, or {timing.get('max_repeats', 30)} runs. Times are that median, with its "
+            f"within ±{limit * 100:g}% of it, or {timing.get('max_repeats', DEFAULT_MAX_REPEATS)} runs. Times are that median, with its "
             "interval. Clocks: wall_finish = wall clock around ctx.finish() (software rasterizers, whose GL timer "
             "queries do not time draws), gl_query = GL_TIME_ELAPSED, wall = the wall clock (Mitsuba). A "
             "screen-space method's time excludes the G-buffer (reported apart), as the path tracer's excludes its "
@@ -641,6 +638,7 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
 def pareto_table(a: ViewAnalysis, machine: str) -> Table:
     """The speed-up over the path tracer at equal error of every setting on every method's Pareto front."""
     metric = a.metric
+    assert metric is not None  # a view has a path tracer's curve only with a metric
     t = Table(
         f"pareto__{slug(a.view.key)}",
         f"{a.view.title}: speed-up over {an.PATH_TRACER} at equal {metric}, every Pareto setting",
@@ -787,7 +785,7 @@ def _grid_cells(run: RunFolder, picks: dict, metric: str) -> tuple[list[Cell], l
 
 
 def prepare_grid(run: RunFolder, a: ViewAnalysis, picks: dict) -> GridMaps | None:
-    if not picks:
+    if not picks or a.metric is None:  # picks are made only with a metric
         return None
     cells, a.timings = _grid_cells(run, picks, a.metric)
     return grid_maps(load_reference(run.reference_file(a.view)), cells)

@@ -13,6 +13,7 @@ import io
 import math
 import re
 from dataclasses import dataclass, field
+from operator import methodcaller
 from pathlib import Path
 from typing import Any
 
@@ -114,7 +115,7 @@ class Table:
         folder.mkdir(parents=True, exist_ok=True)
         paths = {"csv": folder / f"{self.name}.csv", "tex": folder / f"{self.name}.tex"}
         for kind, text in (("csv", self.csv_text()), ("tex", self.latex_text())):
-            atomic_write(paths[kind], lambda fh, text=text: fh.write(text.encode()))
+            atomic_write(paths[kind], methodcaller("write", text.encode()))
         return paths
 
 

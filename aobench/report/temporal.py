@@ -24,7 +24,7 @@ from aobench.report.images import load_accessibility, load_reference, srgb_encod
 from aobench.report.load import RunFolder
 from aobench.report.plots import DPI, MARKERS, PALETTE
 from aobench.report.tables import Column, Table
-from aobench.results import read_paths
+from aobench.results import layout, read_paths
 
 STRIP_FRAMES = 6  # frames shown in a path's strip, evenly spaced
 ZOOM = 2  # pixels per image pixel in the strip and the animation
@@ -35,7 +35,7 @@ SPATIAL_ONLY = "spatial-only"
 
 def section_views(run: RunFolder, analyses: list) -> list:
     """The views that get a per-view section: fixed cameras and each path's first planned frame."""
-    firsts = {}
+    firsts: dict[tuple, str] = {}
     for v in run.manifest.get("views", []):
         if v.get("path") is not None:
             firsts.setdefault((v["scene"], v["path"], v["width"], v["height"]), v["view"])
@@ -169,7 +169,7 @@ def summary_table(rows: list[dict]) -> Table:
 
 def _claim_cells(rows: list[dict]) -> dict[tuple, dict]:
     """(scene, path, base method, jitter kind, accumulated) -> the row; jitter kind spatial-only or spatiotemporal."""
-    out = {}
+    out: dict[tuple, dict] = {}
     for r in rows:
         kind = "spatiotemporal" if r.get("param_jitter") == "spatiotemporal" else SPATIAL_ONLY
         if r.get("param_jitter") in (None, "none"):
@@ -313,7 +313,8 @@ def _frames(run: RunFolder, setting: dict) -> list[tuple[int, np.ndarray, np.nda
     out = []
     for r in rows.to_dict("records"):
         a = load_accessibility(run.path / r["image"]) if r.get("image") else None
-        ref = load_reference(run.path / "images" / r["view"] / "reference.npz")
+        primary = layout.reference_stem(layout.REFERENCE, r["view"], d["radius"], d["falloff"], d["weighting"], True)
+        ref = load_reference(run.path / layout.npz(primary))
         if a is None or ref is None:
             continue
         out.append((int(r["frame"]), a, ref["accessibility"].astype(np.float64), ref["mask"] & np.isfinite(a)))

@@ -18,6 +18,8 @@ from aobench.report import document as doc
 from aobench.report.build import Files
 from aobench.report.plots import DPI, PALETTE
 from aobench.report.tables import Column, Table
+from aobench.results import layout
+from aobench.results.folder import read_tune_manifest
 
 
 def report_tuning(folder: str | Path) -> Files:
@@ -26,11 +28,11 @@ def report_tuning(folder: str | Path) -> Files:
 
     folder = Path(folder)
     try:
-        manifest = json.loads((folder / "tune.json").read_text())
-        importances = json.loads((folder / "importances.json").read_text())
-        trials = pd.read_parquet(folder / "trials.parquet")
-        best = pd.read_parquet(folder / "best.parquet")
-        front = pd.read_parquet(folder / "pareto.parquet")
+        manifest = read_tune_manifest(folder)
+        importances = json.loads((folder / layout.TUNE_IMPORTANCES).read_text())
+        trials = pd.read_parquet(folder / layout.tune_table("trials"))
+        best = pd.read_parquet(folder / layout.tune_table("best"))
+        front = pd.read_parquet(folder / layout.tune_table("pareto"))
     except (OSError, ValueError) as exc:
         raise UserError(f"{folder}: not a complete tune output folder ({exc})") from None
     files = Files(folder)
@@ -88,7 +90,8 @@ def _best_table(best, objective: str) -> Table:
     )
     for row in best.to_dict("records"):
         raw = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-        raw["trial"] = None if raw.get("trial") is None else int(raw["trial"])
+        trial = raw.get("trial")
+        raw["trial"] = None if trial is None else int(trial)
         shown = {"budget_ms": "none" if raw["budget_ms"] is None else f"{raw['budget_ms']:g}"}
         table.add(raw, shown)
     return table
@@ -141,7 +144,7 @@ def _front(ok, front, objective: str, budgets):
 
 
 def _importances(values: dict[str, float]):
-    names = sorted(values, key=values.get, reverse=True)
+    names = sorted(values, key=values.__getitem__, reverse=True)
     fig, (ax,) = chart.panels(max(4.8 * DPI, 90 + 60 * len(names)), 3.4 * DPI)
     ax.categories(names)
     ax.rotate_xticks = True

@@ -2,7 +2,8 @@
 
 The runner writes a run folder only through this package and the report and the stress suite
 read it only through this package (README, "The run folder"): the schema version, the row
-columns and their dtypes, the manifest, and the functions that write and read them.
+columns and their dtypes (contract.py), every file's name (layout.py: the run folder's, a tuning
+study's folder's and the stress suite's), the manifest, and the functions that write and read them.
 """
 
 from aobench.results.contract import (
@@ -12,7 +13,6 @@ from aobench.results.contract import (
     STATUSES,
     check_name,
     contained,
-    flip_map_file,
     row_status,
     tidy_table,
     view_folder,
@@ -26,6 +26,7 @@ from aobench.results.folder import (
     write_paths,
     write_results,
 )
+from aobench.results.layout import flip_map_file
 
 __all__ = [
     "HEADLINE_METRICS",

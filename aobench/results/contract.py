@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import json
 import math
-import re
-from pathlib import Path
 from typing import Any
 
-from aobench.errors import UserError
+from aobench.fileio import NAME, check_name, contained  # noqa: F401 (NAME, contained: re-exported)
 
 SCHEMA_VERSION = 2
 MANIFEST_KIND = "aobench.run"
@@ -122,19 +120,20 @@ def paths_arrow(rows: list[dict[str, Any]]):
 
 
 def _score_columns(metrics: tuple[str, ...] | None) -> tuple[str, ...]:
-    """The score columns in order: ``metrics`` (default every one) in METRIC_COLUMNS' order, then the
-    native, calibrated and height-field columns. aobench.metrics is imported here, not with the
-    contract: a cached rerun's replay writes a run folder without numpy (aobench/experiment/replay.py)."""
-    from aobench.metrics import CALIBRATED_COLUMNS, HEIGHTFIELD_COLUMNS, METRIC_COLUMNS, NATIVE_COLUMNS
+    """The score columns in order, from the metric registry (aobench.metrics.METRICS): ``metrics``
+    (default every one) in METRIC_COLUMNS' order, then the native, calibrated and height-field columns.
+    aobench.metrics is imported here, not with the contract: a cached rerun's replay writes a run
+    folder without numpy (aobench/experiment/record/replay.py)."""
+    from aobench.metrics import score_columns
 
-    chosen = METRIC_COLUMNS if metrics is None else tuple(m for m in METRIC_COLUMNS if m in metrics)
-    return (*chosen, *NATIVE_COLUMNS, *CALIBRATED_COLUMNS, *HEIGHTFIELD_COLUMNS)
+    return score_columns(metrics)
 
 
 def metric_dtype(name: str) -> str:
-    from aobench.metrics import INTEGER_COLUMNS
+    """A score column's dtype, as its metric declares it (aobench.metrics.METRICS)."""
+    from aobench.metrics import METRICS
 
-    return "Int64" if name in INTEGER_COLUMNS else "float64"
+    return METRICS[name].pandas_dtype
 
 
 def column_dtypes(metrics: tuple[str, ...] | None = None) -> dict[str, str]:
@@ -228,37 +227,11 @@ def _param_dtype(values: list) -> str:
 
 
 # ---------------------------------------------------------------- names and paths
-
-NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
-
-
-def check_name(name: str, what: str) -> str:
-    """A scene, camera or experiment name is used as a folder name: letters, digits, ``_ . -``,
-    and not ``.`` or ``..``. Raises UserError naming ``what``."""
-    if not isinstance(name, str) or not NAME.match(name) or name in (".", ".."):
-        raise UserError(
-            f"{what}: {name!r} is not a valid name (letters, digits, '_', '.', '-'; not '.' or '..'): "
-            "it becomes a folder name"
-        )
-    return name
+#
+# The checks of names and paths are aobench.fileio's (the scene loader uses them too); the view
+# folder is built from checked names, and the results facade re-exports the checks for its writers.
 
 
 def view_folder(scene: str, camera: str, width: int, height: int) -> str:
     """The folder of a view's images in a run folder: unique per scene name, camera and resolution."""
     return f"{check_name(scene, 'scene name')}__{check_name(camera, 'camera name')}__{int(width)}x{int(height)}"
-
-
-def flip_map_file(image: str) -> str:
-    """The run folder's FLIP map of a row whose ``image`` is ``images/<view>/<method>-<key>.npz``:
-    ``<method>-<key>.flip.npz`` beside it, array ``flip`` (H x W float32, NaN off the scored pixels),
-    the map whose mean is the row's ``flip`` (README "The run folder"). Absent for a row scored
-    without flip-evaluator or cached from a store written before the maps were stored."""
-    return (image[: -len(".npz")] if image.endswith(".npz") else image) + ".flip.npz"
-
-
-def contained(root: Path, path: Path) -> Path:
-    """``path``, after checking that it lies inside ``root`` (no name may lead a write outside)."""
-    resolved = Path(path).resolve()
-    if not resolved.is_relative_to(Path(root).resolve()):
-        raise UserError(f"refusing to write {path}: it lies outside the output folder {root}")
-    return Path(path)

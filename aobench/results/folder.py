@@ -14,11 +14,8 @@ from typing import Any
 from aobench.errors import UserError
 from aobench.fileio import atomic_write
 from aobench.results.contract import MANIFEST_KIND, SCHEMA_VERSION, paths_arrow, results_arrow, tidy_table
-
-MANIFEST = "manifest.json"
-ROWS = "rows.jsonl"
-RESULTS = "results.parquet"
-PATHS = "paths.parquet"
+from aobench.results.layout import MANIFEST, PATHS, RESULTS, ROWS, TUNE_KIND, TUNE_MANIFEST, TUNE_SCHEMA_VERSION
+from aobench.results.migrate import can_migrate, migrate_manifest, migrate_rows
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -31,7 +28,8 @@ def write_manifest(run_dir: Path, manifest: dict) -> None:
 
 
 def read_manifest(run_dir: Path) -> dict[str, Any]:
-    """The manifest of a run folder; a UserError when it is not one or is of another schema version."""
+    """The manifest of a run folder, one of an older schema version migrated forward (results/migrate.py);
+    a UserError when it is not one or is of a newer schema version."""
     path = Path(run_dir)
     if not path.exists():
         raise UserError(f"{path}: no such run folder")
@@ -48,13 +46,52 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
         kind = manifest.get("kind") if isinstance(manifest, dict) else type(manifest).__name__
         raise UserError(f"{manifest_file}: not an aobench run manifest (kind {kind!r}, expected {MANIFEST_KIND!r})")
     version = manifest.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise UserError(
-            f"{manifest_file}: run folder of schema version {version!r}; this aobench reads version "
-            f"{SCHEMA_VERSION} (report it with the aobench version that wrote it, "
-            f"{manifest.get('aobench_version', 'unknown')}, or rerun the experiment)"
-        )
-    return manifest
+    if version == SCHEMA_VERSION:
+        return manifest
+    if can_migrate(version, SCHEMA_VERSION):  # an older folder, read as this version (results/migrate.py)
+        return migrate_manifest(manifest, _written_rows(path), SCHEMA_VERSION)
+    raise UserError(
+        f"{manifest_file}: run folder of schema version {version!r}; this aobench reads versions up to "
+        f"{SCHEMA_VERSION} (report it with the aobench version that wrote it, "
+        f"{manifest.get('aobench_version', 'unknown')}, or rerun the experiment)"
+    )
+
+
+def _folder_version(path: Path) -> Any:
+    """The schema version a run folder's manifest says it was written in (None when unreadable)."""
+    try:
+        manifest = json.loads((path / MANIFEST).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return manifest.get("schema_version") if isinstance(manifest, dict) else None
+
+
+def _records(table) -> list[dict[str, Any]]:
+    """A table's rows as dicts, pandas' missing values (NA, NaT) as None."""
+    import pandas as pd
+
+    return [{k: (None if v is pd.NA else v) for k, v in row.items()} for row in table.to_dict("records")]
+
+
+def _written_rows(path: Path) -> list[dict[str, Any]]:
+    """A run folder's rows as its version wrote them: results.parquet's, else rows.jsonl's whole lines."""
+    import pandas as pd
+
+    try:
+        return _records(pd.read_parquet(path / RESULTS))
+    except Exception:  # missing, truncated or foreign: the rows of rows.jsonl, as read_results falls back
+        pass
+    try:
+        lines = (path / ROWS).read_text(errors="replace").splitlines()
+    except OSError:
+        return []
+    rows = []
+    for line in lines:
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return [row for row in rows if isinstance(row, dict)]
 
 
 def row_line(row: dict) -> str:
@@ -105,12 +142,19 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
     path = Path(run_dir)
     missing: list[str] = []
     notes: list[str] = []
+    version = _folder_version(path)
+    old = version != SCHEMA_VERSION and can_migrate(version, SCHEMA_VERSION)  # read forward (results/migrate.py)
     parquet = path / RESULTS
     if parquet.is_file():
         try:
-            return pd.read_parquet(parquet), RESULTS, missing, notes
+            table = pd.read_parquet(parquet)
         except Exception as exc:  # pyarrow raises several types for a truncated or foreign file
             missing.append(f"{RESULTS} is unreadable ({type(exc).__name__}: {exc})")
+        else:
+            if old:
+                table = tidy_table(migrate_rows(_records(table), version, SCHEMA_VERSION), metrics)
+                notes.append(f"a run folder of schema version {version}, read as version {SCHEMA_VERSION}")
+            return table, RESULTS, missing, notes
     else:
         missing.append(f"{RESULTS} (written when a run ends)")
     rows_file = path / ROWS
@@ -130,6 +174,9 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
             where = "the last line" if number == len(lines) else f"line {number}"
             notes.append(f"{ROWS}: {where} is not whole JSON and was skipped (cut off when the run stopped?)")
     notes.append(f"rows read from {ROWS} ({len(rows)} rows): {RESULTS} is missing or unreadable")
+    if old:
+        rows = migrate_rows(rows, version, SCHEMA_VERSION)
+        notes.append(f"a run folder of schema version {version}, read as version {SCHEMA_VERSION}")
     return (tidy_table(rows, metrics) if rows else pd.DataFrame()), ROWS, missing, notes
 
 
@@ -146,3 +193,24 @@ def read_paths(run_dir: Path):
 
     path = Path(run_dir) / PATHS
     return pd.read_parquet(path) if path.is_file() else None
+
+
+def read_tune_manifest(folder: Path) -> dict[str, Any]:
+    """A tuning study's tune.json (aobench/results/layout.py names the study's files); a UserError when
+    it is not one or is of a newer schema version. A study written before tune.json carried a
+    version is version 1, the layout it has."""
+    path = Path(folder) / TUNE_MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{folder}: not a complete tune output folder ({exc})") from None
+    if not isinstance(manifest, dict) or manifest.get("kind") != TUNE_KIND:
+        kind = manifest.get("kind") if isinstance(manifest, dict) else type(manifest).__name__
+        raise UserError(f"{path}: not an aobench tuning study (kind {kind!r}, expected {TUNE_KIND!r})")
+    version = manifest.setdefault("schema_version", 1)
+    if not isinstance(version, int) or version > TUNE_SCHEMA_VERSION:
+        raise UserError(
+            f"{path}: tuning study of schema version {version!r}; this aobench reads versions up to "
+            f"{TUNE_SCHEMA_VERSION} (read it with the aobench that wrote it, or tune again)"
+        )
+    return manifest

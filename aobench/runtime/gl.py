@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 from aobench.errors import EnvironmentError_
 
@@ -28,8 +29,11 @@ def create_gl_context(threads: int | None = None, require: int = GL_VERSION, dev
     except ImportError as exc:  # pragma: no cover - a broken install
         raise EnvironmentError_(f"moderngl is not installed ({exc}); run `make test` or pip install moderngl") from exc
     try:
-        extra = {} if device_index is None else {"device_index": device_index}
-        ctx = moderngl.create_standalone_context(require=require, backend="egl", **extra)
+        # one Any-valued mapping: moderngl-stubs type each **settings value as Dict[str, Any]
+        settings: dict[str, Any] = {"backend": "egl"}
+        if device_index is not None:
+            settings["device_index"] = device_index
+        ctx = moderngl.create_standalone_context(require=require, **settings)
     except Exception as exc:
         raise EnvironmentError_(
             f"no headless OpenGL {require // 100}.{require % 100 // 10} context through EGL ({exc}); "
@@ -127,6 +131,7 @@ class RendererProbe:
         self.join()
         if self._error is not None:
             raise self._error
+        assert self._renderer is not None  # _probe sets either the renderer or the error
         return self._renderer
 
 

@@ -7,14 +7,14 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import yaml
 from pydantic import BaseModel, ValidationError
 
 from aobench.errors import ConfigError, UserError
-from aobench.results.contract import check_name
+from aobench.fileio import check_name
 from aobench.scene import schema, shapes
 from aobench.scene.camera import Camera
 from aobench.scene.meshio import MeshFileError, check_mesh_file, checked_bounds, mesh_problem, read_mesh
@@ -62,7 +62,7 @@ class Scene:
     # a path camera's frames by its name (aobench/scene/path.py); ``cameras`` holds its first frame
     paths: dict[str, tuple[Camera, ...]] = field(default_factory=dict)
     # the mesh files the content hash covers besides the scene file itself (a cached rerun's replay
-    # checks them, aobench/experiment/replay.py)
+    # checks them, aobench/experiment/record/replay.py)
     mesh_files: tuple[Path, ...] = ()
 
     def camera(self, name: str | None = None) -> Camera:
@@ -121,7 +121,10 @@ class Scene:
         }
 
 
-def parse_yaml(path: Path, model: type[BaseModel]) -> tuple[BaseModel, bytes]:
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def parse_yaml(path: Path, model: type[ModelT]) -> tuple[ModelT, bytes]:
     """Read and validate a YAML file against ``model``; ConfigError names file, line and key.
 
     Shared by scene and experiment files, so both report errors the same way.
@@ -173,7 +176,7 @@ def transform_matrix(t: schema.Transform) -> np.ndarray:
     return m
 
 
-def _build_mesh(obj: schema._Object, index: int, vertices: np.ndarray, faces: np.ndarray, where: str) -> Mesh:
+def _build_mesh(obj: schema.SceneObject, index: int, vertices: np.ndarray, faces: np.ndarray, where: str) -> Mesh:
     name = obj.name or f"{obj.shape}{index}"
     problem = mesh_problem(vertices, faces)
     if problem:
@@ -271,8 +274,10 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
     cameras, paths = [], {}
     for i, c in enumerate(spec.cameras):
         if c.path is None and c.orbit is None:
+            eye, target = c.eye, c.target
+            assert eye is not None and target is not None  # the schema requires both of a fixed camera
             try:
-                cameras.append(Camera(c.name, c.eye, c.target, c.up, c.fov_y, tuple(c.resolution), c.near, c.far))
+                cameras.append(Camera(c.name, eye, target, c.up, c.fov_y, c.resolution, c.near, c.far))
             except ValueError as exc:
                 raise ConfigError(f"{label}: cameras[{i}] ({c.name}): {exc}") from None
             continue
@@ -283,7 +288,7 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
             try:
                 frames.append(
                     Camera(
-                        frame_name(c.name, k, len(poses)), eye, target, c.up, c.fov_y, tuple(c.resolution),
+                        frame_name(c.name, k, len(poses)), eye, target, c.up, c.fov_y, c.resolution,
                         c.near, c.far, path=c.name, frame=k,
                     )
                 )  # fmt: skip
@@ -292,8 +297,8 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
         paths[c.name] = tuple(frames)
         cameras.append(dataclasses.replace(frames[0], name=c.name, path=None, frame=None))
     taken = {c.name for c in cameras}
-    for name, frames in paths.items():
-        clash = sorted(taken & {f.name for f in frames})
+    for name, path_frames in paths.items():
+        clash = sorted(taken & {f.name for f in path_frames})
         if clash:
             raise ConfigError(f"{label}: cameras: {clash[0]!r} names a camera and a frame of the path {name!r}")
     name = spec.name or (path.stem if path else "scene")

@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
 
 
 def _clean_loc(loc: tuple, data: Any, missing: bool = False) -> tuple:
@@ -119,7 +120,7 @@ def _bound(ctx: dict, key: str) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def _expected(err: dict) -> str | None:
+def _expected(err: ErrorDetails) -> str | None:
     """What the value should be, in plain words ('a number > 0'), or None when pydantic's text is already
     the problem itself (a validator's own message, a missing or unknown key)."""
     kind, ctx = err["type"], err.get("ctx") or {}
@@ -161,7 +162,7 @@ def _expected(err: dict) -> str | None:
     return None
 
 
-def _problem(err: dict) -> str:
+def _problem(err: ErrorDetails) -> str:
     """One plain sentence on one pydantic error (the location is said apart)."""
     kind, ctx, value = err["type"], err.get("ctx") or {}, err.get("input")
     if kind == "extra_forbidden":

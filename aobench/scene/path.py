@@ -20,7 +20,12 @@ def frame_name(camera: str, frame: int, frames: int) -> str:
     return f"{camera}-f{frame:0{max(3, len(str(frames - 1)))}d}"
 
 
-def path_poses(spec: schema.CameraSpec) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+def _point(a: np.ndarray) -> schema.Vec3:
+    x, y, z = a.tolist()
+    return x, y, z
+
+
+def path_poses(spec: schema.CameraSpec) -> list[tuple[schema.Vec3, schema.Vec3]]:
     """(eye, target) of every frame of a path or orbit camera, in order."""
     if spec.orbit is not None:
         o = spec.orbit
@@ -30,9 +35,11 @@ def path_poses(spec: schema.CameraSpec) -> list[tuple[tuple[float, ...], tuple[f
             a = math.radians(o.start_deg + o.degrees * k / o.frames)
             # angle 0 lies on +z of the centre, 90 degrees on +x: a turn about +y
             eye = centre + np.array([o.radius * math.sin(a), o.height, o.radius * math.cos(a)])
-            poses.append((tuple(eye.tolist()), tuple(centre.tolist())))
+            poses.append((_point(eye), _point(centre)))
         return poses
     p = spec.path
+    if p is None:
+        raise ValueError(f"camera {spec.name!r} is fixed: it has neither a path nor an orbit")
     eyes = np.array([k.eye for k in p.keys], dtype=np.float64)
     targets = np.array([k.target for k in p.keys], dtype=np.float64)
     out = []
@@ -40,8 +47,8 @@ def path_poses(spec: schema.CameraSpec) -> list[tuple[tuple[float, ...], tuple[f
         u = k * (len(p.keys) - 1) / (p.frames - 1) if p.frames > 1 else 0.0
         out.append(
             (
-                tuple(_interpolate(eyes, u, p.interpolation).tolist()),
-                tuple(_interpolate(targets, u, p.interpolation).tolist()),
+                _point(_interpolate(eyes, u, p.interpolation)),
+                _point(_interpolate(targets, u, p.interpolation)),
             )
         )
     return out

@@ -12,7 +12,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInf
 from pydantic_core import PydanticCustomError
 
 from aobench.errors import UserError
-from aobench.results.contract import check_name
+from aobench.fileio import check_name
 from aobench.scene.camera import MAX_RESOLUTION
 
 Vec3 = tuple[float, float, float]
@@ -221,9 +221,11 @@ class CameraSpec(_Strict):
             raise ValueError(f"give eye and target, or path, or orbit; got {', '.join(fixed + moving)}")
         if moving:
             return self  # each frame's eye, target and up are checked by the loader (aobench/scene/path.py)
-        if tuple(self.eye) == tuple(self.target):
-            raise ValueError(f"eye and target are the same point {list(self.eye)}")
-        forward = [t - e for t, e in zip(self.target, self.eye, strict=True)]
+        eye, target = self.eye, self.target
+        assert eye is not None and target is not None  # _finite refuses a fixed camera without both
+        if tuple(eye) == tuple(target):
+            raise ValueError(f"eye and target are the same point {list(eye)}")
+        forward = [t - e for t, e in zip(target, eye, strict=True)]
         f_len = sum(c * c for c in forward) ** 0.5
         u_len = sum(c * c for c in self.up) ** 0.5
         cross = (

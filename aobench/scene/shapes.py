@@ -11,6 +11,7 @@ Triangles wind counter-clockwise seen from outside (trimesh's convention).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -247,7 +248,8 @@ def colonnade(
     return _placed(parts)
 
 
-BUILDERS = {
+# each builder takes its shape's keys of the scene file (aobench/scene/schema.py) as keywords
+BUILDERS: dict[str, Callable[..., tuple[np.ndarray, np.ndarray]]] = {
     "plane": plane,
     "box": box,
     "sphere": sphere,

@@ -58,8 +58,16 @@ def stored_depth(view_depth: np.ndarray, fmt: str, camera: Camera) -> np.ndarray
     raise ValueError(f"unknown depth format {fmt!r} (known: {DEPTH_FORMATS})")
 
 
+def _required(channel: np.ndarray | None, name: str) -> np.ndarray:
+    """A channel a stressor changes: the G-buffer must have been rendered with it."""
+    if channel is None:
+        raise ValueError(f"the G-buffer was rendered without {name!r}")
+    return channel
+
+
 def with_depth_format(gbuffer: GBuffer, fmt: str) -> GBuffer:
-    return dataclasses.replace(gbuffer, view_depth=stored_depth(gbuffer.view_depth, fmt, gbuffer.camera))
+    depth = _required(gbuffer.view_depth, "view_depth")
+    return dataclasses.replace(gbuffer, view_depth=stored_depth(depth, fmt, gbuffer.camera))
 
 
 # ---------------------------------------------------------------- corrupted texels
@@ -86,7 +94,7 @@ def corrupt_depth(gbuffer: GBuffer, kind: str, seed: int = 0) -> tuple[GBuffer, 
     """Depth texels set to NaN, +inf, -inf, 0, their negative, 1e30 or 1e-30 on a sparse subset of
     the hit pixels, or NaN on every hit pixel (``all_nan``)."""
     where = gbuffer.mask.copy() if kind == "all_nan" else corrupted_pixels(gbuffer.mask, seed=seed)
-    z = gbuffer.view_depth.copy()
+    z = _required(gbuffer.view_depth, "view_depth").copy()
     values = {
         "nan": np.nan,
         "all_nan": np.nan,
@@ -110,7 +118,7 @@ def corrupt_normals(gbuffer: GBuffer, kind: str, seed: int = 0) -> tuple[GBuffer
     component), of length 1e-30 or 1e30 (direction kept: underflows and overflows a float32 dot
     product), facing away from the camera, or perpendicular to the pixel's view ray."""
     where = corrupted_pixels(gbuffer.mask, seed=seed + 1)
-    n = gbuffer.view_normal.copy()
+    n = _required(gbuffer.view_normal, "view_normal").copy()
     sel = n[where]
     if kind == "zero":
         sel[:] = 0.0

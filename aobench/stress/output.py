@@ -11,14 +11,17 @@ from __future__ import annotations
 import csv
 import io
 import json
+from operator import methodcaller
 from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
 from aobench.fileio import atomic_write
+from aobench.results.layout import STRESS_CSV, STRESS_JSON, STRESS_MARKDOWN
 from aobench.stress.runner import KIND, ROW_COLUMNS, SCHEMA_VERSION
 
-JSON_NAME, CSV_NAME, MARKDOWN_NAME = "stress.json", "stress.csv", "stress.md"
+# the output files' names: part of the results contract (aobench/results/layout.py)
+JSON_NAME, CSV_NAME, MARKDOWN_NAME = STRESS_JSON, STRESS_CSV, STRESS_MARKDOWN
 
 TABLE_COLUMNS = (
     "stressor",
@@ -214,6 +217,5 @@ def write_outputs(doc: dict, out_dir: str | Path) -> dict[str, Path]:
     }
     written = {}
     for name, text in texts.items():
-        data = text.encode()
-        written[name] = atomic_write(out_dir / name, lambda fh, data=data: fh.write(data))
+        written[name] = atomic_write(out_dir / name, methodcaller("write", text.encode()))
     return written

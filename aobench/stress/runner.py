@@ -22,6 +22,7 @@ from aobench.errors import UserError
 from aobench.gbuffer import CHANNELS, GBuffer, GBufferRenderer
 from aobench.methods import Method, discover, render
 from aobench.methods.api import Frame
+from aobench.results.layout import STRESS_KIND, STRESS_SCHEMA_VERSION
 from aobench.stress.scenes import View, plane_gbuffer_truth
 from aobench.stress.stressors import (
     CLOSED_FORM,
@@ -40,8 +41,8 @@ from aobench.stress.stressors import (
     radius_px,
 )
 
-SCHEMA_VERSION = 1
-KIND = "aobench.stress"
+# the stress document's kind and schema version: part of the results contract (aobench/results/layout.py)
+KIND, SCHEMA_VERSION = STRESS_KIND, STRESS_SCHEMA_VERSION
 
 GBUFFER_ROW = "gbuffer"
 """The method name of the rows that check the G-buffer itself (the input of every GL method)."""
@@ -237,7 +238,8 @@ class _Runner:
                     note = f"no error at the baseline ({case.baseline}) to compare with"
             return error, threshold, note
         if case.truth == UNSTRESSED:
-            stored = self.outputs.get((case.stressor, case.unstressed, method))
+            unstressed = case.unstressed
+            stored = None if unstressed is None else self.outputs.get((case.stressor, unstressed, method))
             if stored is None:
                 return None, None, f"no unstressed output ({case.unstressed}) to compare with"
             b, mask_b = stored
@@ -279,8 +281,9 @@ class _Runner:
         except Exception as exc:
             row.update(status="failed", sane=False, passed=False, message=f"truth failed: {type(exc).__name__}: {exc}")
             return row
-        mask = g.mask
-        depth, normal = g.view_depth[mask].astype(np.float64), g.view_normal[mask].astype(np.float64)
+        mask, view_depth, view_normal = g.mask, g.view_depth, g.view_normal
+        assert view_depth is not None and view_normal is not None  # the stress suite renders every channel
+        depth, normal = view_depth[mask].astype(np.float64), view_normal[mask].astype(np.float64)
         length = np.linalg.norm(normal, axis=1)
         row["hit_pixels"] = int(mask.sum())
         row["nan_count"] = int((np.isnan(depth) | np.isnan(normal).any(axis=1)).sum())
@@ -290,8 +293,8 @@ class _Runner:
         union = mask | mask_t
         both = mask & mask_t
         with np.errstate(invalid="ignore", divide="ignore"):
-            rel = np.abs(g.view_depth.astype(np.float64) - depth_t) / depth_t
-            cos = np.clip(np.sum(g.view_normal.astype(np.float64) * normal_t, axis=-1), -1.0, 1.0)
+            rel = np.abs(view_depth.astype(np.float64) - depth_t) / depth_t
+            cos = np.clip(np.sum(view_normal.astype(np.float64) * normal_t, axis=-1), -1.0, 1.0)
         angle = np.degrees(np.arccos(cos))
         differ = (mask != mask_t) | (both & ~((rel <= depth_tolerance) & (angle <= GBUFFER_NORMAL_DEGREES)))
         error = float(differ[union].mean()) if union.any() else 0.0

@@ -16,7 +16,8 @@ import math
 from typing import Any
 
 from aobench.errors import ConfigError, ParamError
-from aobench.experiment.schema import SearchRange
+from aobench.experiment.plan import SearchRange
+from aobench.methods.api import Method
 from aobench.methods.params import Param
 
 LOG_RATIO = 100.0  # a range whose high / low reaches two decades is searched on a log scale
@@ -33,7 +34,7 @@ def default_excluded(p: Param) -> str | None:
     return None
 
 
-def search_space(cls: type, asked: list[str] | dict[str, Any] | None, fixed: dict[str, Any], where: str) -> dict:
+def search_space(cls: type[Method], asked: list[str] | dict[str, Any] | None, fixed: dict[str, Any], where: str) -> dict:
     """Optuna distributions by parameter name; ``where`` (file: tune.params) leads every error."""
     declared = {p.name: p for p in cls.params}
     if asked is None:
@@ -65,7 +66,7 @@ def _distribution(owner: str, p: Param, spec: Any, key: str):
     if p.kind is bool or p.choices:
         if spec is not None and spec != SearchRange():
             raise ConfigError(f"{key}: {p.name!r} is a choice; give a list of its values, not a range")
-        return CategoricalDistribution([False, True] if p.kind is bool else list(p.choices))
+        return CategoricalDistribution([False, True] if p.kind is bool else list(p.choices or ()))
     if p.kind is str:
         raise ConfigError(f"{key}: {p.name!r} is free text; give a list of values to choose from")
     spec = SearchRange.model_validate(spec or {}) if not isinstance(spec, SearchRange) else spec

@@ -31,16 +31,16 @@ def seeded_split(groups: list[str], test_fraction: float, seed: int) -> set[str]
 def split_views(views: list, tune, label: str) -> tuple[list, list]:
     """(train views, test views) of ``views`` (the plan's) by the experiment's ``tune:`` section."""
     if tune.train is None:
-        from aobench.experiment.schema import SplitSpec
+        from aobench.experiment.plan import SplitSpec
 
         split = tune.split or SplitSpec()
         groups = [_group(v, tune.mix_cameras) for v in views]
         if len(set(groups)) < 2:
             what = "views" if tune.mix_cameras else "scenes (or set tune.mix_cameras: true)"
             raise ConfigError(f"{label}: tune.split: the experiment needs at least two {what} to hold one out")
-        test = seeded_split(groups, split.test_fraction, split.seed)
-        return [v for v, g in zip(views, groups, strict=True) if g not in test], [
-            v for v, g in zip(views, groups, strict=True) if g in test
+        held_out = seeded_split(groups, split.test_fraction, split.seed)
+        return [v for v, g in zip(views, groups, strict=True) if g not in held_out], [
+            v for v, g in zip(views, groups, strict=True) if g in held_out
         ]
     train = _named(views, tune.train, f"{label}: tune.train")
     test = _named(views, tune.test, f"{label}: tune.test")

@@ -25,6 +25,7 @@ from typing import Any
 
 from aobench.errors import ConfigError
 from aobench.fileio import atomic_write, check_output_dir
+from aobench.results import layout
 from aobench.tune.space import contains, describe, search_space
 from aobench.tune.split import split_views
 from aobench.tune.trial import Evaluation, Evaluator
@@ -45,7 +46,7 @@ class TuneResult:
     cache_hits: int  # trials read wholly from the store
 
 
-def tune(
+def run_study(
     source: str | Path | dict,
     method: str,
     *,
@@ -54,16 +55,14 @@ def tune(
     out: str | Path | None = None,
     output: str | Path | None = None,
     progress: bool = False,
-    report: bool = True,
 ) -> TuneResult:
     """Tune ``method`` as the experiment's ``tune:`` section says; ``budgets_ms`` and ``trials``
     override it. ``output`` overrides the experiment's output folder (its store), as ``aobench run
-    --out`` does. Writes the study's folder ``out`` (default ``<output>/<experiment>/tune-<method>``), with
-    its report unless ``report`` is false (a script that wants only the tables)."""
-    from aobench.experiment.output_folder import RunInterrupted, Stop, output_lock, stop_on_sigterm
-    from aobench.experiment.plan import load_experiment, make_plan
-    from aobench.experiment.runner import make_executor
-    from aobench.experiment.schema import SplitSpec
+    --out`` does. Writes the study's folder ``out`` (default ``<output>/<experiment>/tune-<method>``),
+    without its report: :func:`aobench.tune.tune` and ``aobench tune`` ask for that."""
+    from aobench.experiment.execute.executor import make_executor
+    from aobench.experiment.plan import SplitSpec, load_experiment, make_plan
+    from aobench.experiment.record.output_folder import RunInterrupted, Stop, output_lock, stop_on_sigterm
     from aobench.methods import discover
     from aobench.metrics import METRIC_COLUMNS
 
@@ -107,7 +106,8 @@ def tune(
             pool.close()
     wall = time.perf_counter() - t0
     manifest = {
-        "kind": "aobench.tune",
+        "schema_version": layout.TUNE_SCHEMA_VERSION,
+        "kind": layout.TUNE_KIND,
         "experiment": plan.name,
         "experiment_file": str(path) if path else None,
         "method": method,
@@ -128,7 +128,7 @@ def tune(
         "machine": plan.environment["machine"],
         "wall_time_s": wall,
     }
-    return _write(folder, manifest, space, records, defaults, study, budgets, report)
+    return _write(folder, manifest, space, records, defaults, study, budgets)
 
 
 def _method(registry, name: str, label: str) -> type:
@@ -249,7 +249,7 @@ def _importances(study, multi: bool) -> dict[str, Any]:
     return {"importances": {k: float(v) for k, v in values.items()}, "why": None}
 
 
-def _write(folder: Path, manifest, space, records, defaults: Evaluation, study, budgets, report: bool) -> TuneResult:
+def _write(folder: Path, manifest, space, records, defaults: Evaluation, study, budgets) -> TuneResult:
     import pandas as pd
 
     rows, view_rows = [], []
@@ -283,16 +283,12 @@ def _write(folder: Path, manifest, space, records, defaults: Evaluation, study, 
     cache_hits = int(trials["cached"].sum())
     manifest = {**manifest, "cache_hits": cache_hits, "defaults_cached": defaults.cached}
     folder.mkdir(parents=True, exist_ok=True)
-    _text(folder / "tune.json", json.dumps(manifest, indent=1, default=str))
-    _text(folder / "importances.json", json.dumps(importances, indent=1))
-    _frame(trials, folder / "trials")
-    _frame(best, folder / "best")
-    _frame(front, folder / "pareto")
-    _frame(pd.DataFrame(view_rows), folder / "views")
-    if report:
-        from aobench.report.tuning import report_tuning
-
-        report_tuning(folder)
+    _text(folder / layout.TUNE_MANIFEST, json.dumps(manifest, indent=1, default=str))
+    _text(folder / layout.TUNE_IMPORTANCES, json.dumps(importances, indent=1))
+    _frame(trials, folder, "trials")
+    _frame(best, folder, "best")
+    _frame(front, folder, "pareto")
+    _frame(pd.DataFrame(view_rows), folder, "views")
     return TuneResult(folder, trials, best, cache_hits)
 
 
@@ -308,9 +304,10 @@ def _text(path: Path, text: str) -> None:
     atomic_write(path, lambda fh: fh.write(text.encode()))
 
 
-def _frame(table, stem: Path) -> None:
-    """``stem``.parquet (dtypes kept) and ``stem``.csv (for a spreadsheet)."""
+def _frame(table, folder: Path, name: str) -> None:
+    """The study's table ``name`` as ``name``.parquet (dtypes kept) and ``name``.csv (for a spreadsheet),
+    the names aobench/results/layout.py declares."""
     buffer = io.BytesIO()
     table.to_parquet(buffer, index=False)
-    atomic_write(stem.with_suffix(".parquet"), lambda fh: fh.write(buffer.getvalue()))
-    _text(stem.with_suffix(".csv"), table.to_csv(index=False))
+    atomic_write(folder / layout.tune_table(name, ".parquet"), lambda fh: fh.write(buffer.getvalue()))
+    _text(folder / layout.tune_table(name, ".csv"), table.to_csv(index=False))

@@ -4,16 +4,15 @@
 // tap also weighted by exp(-(SHARPNESS * dz / z)^2) of its relative view-depth difference, so
 // the blur does not cross depth edges. Background taps and taps off the screen are skipped.
 // methods/bilateral/oracle.py mirrors this file; change both together.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 
 uniform sampler2D u_source;  // the upstream accessibility, bottom-first
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    ivec2 size = ivec2(u_resolution);
-    float z0 = texelFetch(u_view_depth, px, 0).r;
-    float a0 = texelFetch(u_source, px, 0).r;
-    if (aob_is_background(z0)) {
+    AobPixel pix;
+    bool surface = aob_pixel(pix);
+    float a0 = texelFetch(u_source, pix.px, 0).r;
+    if (!surface) {
         out_accessibility = a0;  // the wrapper writes NaN on background pixels
         return;
     }
@@ -24,11 +23,11 @@ void main() {
     float weights = 1.0;
     for (int i = 1; i <= RADIUS; ++i) {
         for (int side = -1; side <= 1; side += 2) {
-            ivec2 q = px + axis * (i * side);
-            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, size))) continue;
+            ivec2 q = pix.px + axis * (i * side);
+            if (!aob_on_screen(q)) continue;
             float z = texelFetch(u_view_depth, q, 0).r;
             if (aob_is_background(z)) continue;
-            float d = (z - z0) / z0 * float(SHARPNESS);
+            float d = (z - pix.z) / pix.z * float(SHARPNESS);
             float w = exp(-float(i * i) * spatial - d * d);
             sum += w * texelFetch(u_source, q, 0).r;
             weights += w;

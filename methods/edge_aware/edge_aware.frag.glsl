@@ -4,7 +4,7 @@
 // weighted by clamp(1 - |dz / z| / EDGE_THRESHOLD, 0, 1), so a tap across a relative depth jump of
 // EDGE_THRESHOLD or more has weight 0. The wrapper draws it ITERATIONS times.
 // methods/edge_aware/oracle.py mirrors this file; change both together.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 
 uniform sampler2D u_source;  // the upstream accessibility, bottom-first
 
@@ -17,22 +17,20 @@ float binomial(int i) {
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    ivec2 size = ivec2(u_resolution);
-    float z0 = texelFetch(u_view_depth, px, 0).r;
-    if (aob_is_background(z0)) {
-        out_accessibility = texelFetch(u_source, px, 0).r;  // NaN is written by the wrapper
+    AobPixel pix;
+    if (!aob_pixel(pix)) {
+        out_accessibility = texelFetch(u_source, pix.px, 0).r;  // NaN is written by the wrapper
         return;
     }
     float sum = 0.0;
     float weights = 0.0;
     for (int dy = -KERNEL_RADIUS; dy <= KERNEL_RADIUS; ++dy) {
         for (int dx = -KERNEL_RADIUS; dx <= KERNEL_RADIUS; ++dx) {
-            ivec2 q = px + ivec2(dx, dy);
-            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, size))) continue;
+            ivec2 q = pix.px + ivec2(dx, dy);
+            if (!aob_on_screen(q)) continue;
             float z = texelFetch(u_view_depth, q, 0).r;
             if (aob_is_background(z)) continue;
-            float edge = clamp(1.0 - abs(z - z0) / z0 / float(EDGE_THRESHOLD), 0.0, 1.0);
+            float edge = clamp(1.0 - abs(z - pix.z) / pix.z / float(EDGE_THRESHOLD), 0.0, 1.0);
             float w = binomial(dx) * binomial(dy) * edge;
             sum += w * texelFetch(u_source, q, 0).r;
             weights += w;

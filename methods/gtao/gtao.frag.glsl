@@ -4,7 +4,7 @@
 // ATVI-TR-16-01). SLICES, STEPS, RADIUS, MAX_RADIUS_PX, FALLOFF_RANGE, THICKNESS, JITTER and SEED
 // are #defines injected from the Python declaration (methods/gtao/__init__.py); oracle.py repeats
 // this arithmetic in NumPy.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 #include "pcg3d.glsl"
 #include "jitter.glsl"
 #include "horizon_slice.glsl"
@@ -51,9 +51,9 @@ float gtao_horizon_cos(float depth[STEPS], float z, AobMarchFrame frame, float i
         float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
         float inv_r = inversesqrt(r2);
         float r = r2 * inv_r;
-        // Only occluders within R count. zs > 0 is the whole background test: an infinite or NaN
-        // depth makes r infinite or NaN, as r2 = 0 does (0 * inf), and either fails r < R, so a
-        // select never reads the NaN of inv_r.
+        // Only occluders within R count. zs > 0 is all of the background rule (aob_is_background)
+        // that needs testing: an infinite or NaN depth makes r infinite or NaN, as r2 = 0 does
+        // (0 * inf), and either fails r < R, so a select never reads the NaN of inv_r.
         bool counts = marching && zs > 0.0 && r < float(RADIUS);
         float c = mix(-1.0, (v_z * dz - v_along * d_along) * inv_r, gtao_fade(r));
         float raised = c > horizon ? c : mix(horizon, c, float(THICKNESS));
@@ -73,22 +73,17 @@ float gtao_cos_2h_minus_gamma(vec2 cs, AobSlice s) {
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    if (aob_depth_is_background(z)) {
+    AobPixel pix;
+    if (!aob_pixel(pix)) {
         out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
         return;
     }
-    vec3 p = aob_view_position(vec2(px) + 0.5, z);
-    vec3 n = aob_safe_normal(texelFetch(u_view_normal, px, 0).xyz);
-    vec3 v = normalize(-p);
+    vec3 v = normalize(-pix.p);
     vec3 ray0 = aob_view_ray(gl_FragCoord.xy);
     vec2 ray_per_px = aob_view_ray_per_px();
     float inv_ray_len = inversesqrt(dot(ray0, ray0));
-    // The radius projected to pixels at this depth (R_px = R * focal_px / z, as HBAO), clamped.
-    float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
-    float step_px = radius_px / float(STEPS);
-    vec2 jitter = aob_jitter(px);
+    float step_px = aob_radius_px(pix.z) / float(STEPS);
+    vec2 jitter = aob_jitter(pix.px);
 
     float visibility = 0.0, hemisphere = 0.0;
     // A do-while, not a for: llvmpipe runs a loop that NIR leaves rolled (this one is too large to
@@ -104,14 +99,14 @@ void main() {
         float depth_pos[STEPS], depth_neg[STEPS];
         gtao_fetch_side(step_vec, depth_pos);
         gtao_fetch_side(-step_vec, depth_neg);
-        AobSlice s = aob_slice(dir, step_px, jitter.y, v, n);
+        AobSlice s = aob_slice(dir, step_px, jitter.y, v, pix.n);
         // horizon angles on either side, clamped to the normal's hemisphere [gamma - pi/2, gamma + pi/2],
         // with their cosines and sines: a clamped side's are those of gamma +- pi/2
         // one frame and one on-screen count for both sides (aobench/glsl/march.glsl)
         AobMarchFrame frame = aob_march_frame(ray0.xy, s.step_vec * ray_per_px);
-        vec2 steps_inside = aob_steps_on_screen(px, s.step_vec, ivec2(u_resolution));
-        float c_pos = gtao_horizon_cos(depth_pos, z, frame, inv_ray_len, steps_inside.x);
-        float c_neg = gtao_horizon_cos(depth_neg, z, aob_march_frame_reversed(frame), inv_ray_len, steps_inside.y);
+        vec2 steps_inside = aob_steps_on_screen(pix.px, s.step_vec, ivec2(u_resolution));
+        float c_pos = gtao_horizon_cos(depth_pos, pix.z, frame, inv_ray_len, steps_inside.x);
+        float c_neg = gtao_horizon_cos(depth_neg, pix.z, aob_march_frame_reversed(frame), inv_ray_len, steps_inside.y);
         // h_pos = acos(c_pos) in [0, pi] and -h_neg = acos(c_neg) in [0, pi], where cos decreases: a side
         // is clamped when its cosine is below that of its bound, cos(gamma + pi/2) = -sin gamma and
         // cos(pi/2 - gamma) = sin gamma

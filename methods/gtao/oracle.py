@@ -14,11 +14,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from aobench_methods.hbao.oracle import jitter
 
 from aobench.gbuffer import GBuffer
 from aobench.methods.api import gl_texture_data
 from aobench.scene import Camera
+
+from ..hbao.oracle import jitter
 
 f32 = np.float32
 PI = f32(3.14159265358979323846)
@@ -56,9 +57,13 @@ class SliceSetup:
     tan_half: np.ndarray
 
     def view_position(self, fx, fy, z):
-        ndc_x = fx / self.res[0] * f32(2.0) - f32(1.0)
-        ndc_y = fy / self.res[1] * f32(2.0) - f32(1.0)
-        return ndc_x * self.tan_half[0] * z, ndc_y * self.tan_half[1] * z, -z
+        return _view_position(self.res, self.tan_half, fx, fy, z)
+
+
+def _view_position(res: np.ndarray, tan_half: np.ndarray, fx, fy, z):
+    ndc_x = fx / res[0] * f32(2.0) - f32(1.0)
+    ndc_y = fy / res[1] * f32(2.0) - f32(1.0)
+    return ndc_x * tan_half[0] * z, ndc_y * tan_half[1] * z, -z
 
 
 def slice_setup(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any]) -> SliceSetup:
@@ -71,21 +76,19 @@ def slice_setup(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any]) -> 
     frag_x, frag_y = xs.astype(f32) + f32(0.5), ys.astype(f32) + f32(0.5)
     z = depth
     hit = ~is_background(z)
-    setup = SliceSetup(depth, frag_x, frag_y, (), (), (), None, None, None, hit, res, tan_half)
-    p = setup.view_position(frag_x, frag_y, z)
+    p = _view_position(res, tan_half, frag_x, frag_y, z)
     nx, ny, nz = normal[..., 0], normal[..., 1], normal[..., 2]
     n2 = nx * nx + ny * ny + nz * nz
     ok = (n2 > f32(1e-12)) & ~np.isinf(n2)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = np.where(ok, f32(1.0) / np.sqrt(n2), f32(0.0))
-        setup.n = (np.where(ok, nx * inv, f32(0)), np.where(ok, ny * inv, f32(0)), np.where(ok, nz * inv, f32(1)))
+        n = (np.where(ok, nx * inv, f32(0)), np.where(ok, ny * inv, f32(0)), np.where(ok, nz * inv, f32(1)))
         length = _norm3(*p)
-        setup.v = tuple(-c / length for c in p)
+        v = (-p[0] / length, -p[1] / length, -p[2] / length)
         radius_px = np.minimum(f32(params["radius"]) * f32(camera.focal_px) / z, f32(params["max_radius_px"]))
-    setup.p = p
-    setup.step_px = radius_px / f32(params["steps"])
-    setup.rotation, setup.step_jitter = jitter(xs, ys, params["jitter"], params["seed"], params.get("frame", 0))
-    return setup
+    step_px = radius_px / f32(params["steps"])
+    rotation, step_jitter = jitter(xs, ys, params["jitter"], params["seed"], params.get("frame", 0))
+    return SliceSetup(depth, frag_x, frag_y, p, n, v, step_px, rotation, step_jitter, hit, res, tan_half)
 
 
 @dataclass
@@ -122,7 +125,7 @@ def slice_geometry(s: SliceSetup, k: int, slices: int) -> Slice:
     return Slice(step_x, step_y, ortho, gamma.astype(f32), normal_length)
 
 
-def side_samples(s: SliceSetup, step_x, step_y, steps: int, radius: float) -> Iterator[tuple]:
+def side_samples(s: SliceSetup, step_x, step_y, steps: int, radius: float | np.float32) -> Iterator[tuple]:
     """The samples of one side, step by step: (valid, d, r, zs, pos) with ``valid`` the pixels whose
     sample is on screen (the march so far), not background, and within R."""
     h, w = s.depth.shape

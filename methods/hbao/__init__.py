@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import ClassVar
 
+from aobench.definition import FALLOFFS
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
@@ -61,7 +62,7 @@ class HBAOMethod(GLScreenMethod):
             str,
             None,
             "W(r): none, linear or quadratic",
-            choices=("none", "linear", "quadratic"),
+            choices=FALLOFFS,
             from_definition="falloff",
         ),
         *jitter_params("per-pixel rotation and first-step jitter"),

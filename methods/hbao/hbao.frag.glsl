@@ -3,12 +3,11 @@
 // Ambient Occlusion", NVIDIA 2008 (the HBAO paper (Bavoil, Sainz and Dimitrov 2008)). DIRECTIONS, STEPS, RADIUS, MAX_RADIUS_PX,
 // TANGENT_BIAS, ATTENUATION, FALLOFF, JITTER, SEED and SNAP_TEXELS are #defines injected from
 // the Python declaration (methods/hbao/__init__.py), as is TANGENT; oracle.py repeats this arithmetic in NumPy.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 #include "pcg3d.glsl"
 #include "jitter.glsl"
 #include "march.glsl"
 
-const float HBAO_TWO_PI = 6.28318530717958647692;
 const float HBAO_COS_BIAS = cos(float(TANGENT_BIAS));
 const float HBAO_SIN_BIAS = sin(float(TANGENT_BIAS));
 const float HBAO_INV_RADIUS = 1.0 / float(RADIUS);  // hoisted: a multiply per sample, not a divide
@@ -19,9 +18,6 @@ const float HBAO_INV_RADIUS = 1.0 / float(RADIUS);  // hoisted: a multiply per s
 // they pass the margin, so at most 1e-4 of a direction's sin h is lost.
 const float HBAO_RISE_EPSILON = 1e-4;
 const int HBAO_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (main)
-
-// Non-finite or non-positive depth is background (NaN, inf and 0 all land here).
-bool hbao_is_background(float z) { return !(z > 0.0) || isinf(z); }
 
 // W(r) of the AO definition (README "The AO definition and the ground truth"); the caller guarantees r < RADIUS.
 float hbao_falloff(float r) {
@@ -42,24 +38,16 @@ float hbao_falloff(float r) {
 // or sin per sample.
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    if (hbao_is_background(z)) {
+    AobPixel pix;
+    if (!aob_pixel(pix)) {
         out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
         return;
     }
-    vec3 p = aob_view_position(vec2(px) + 0.5, z);
     vec3 ray0 = aob_view_ray(gl_FragCoord.xy);
     vec2 ray_per_px = aob_view_ray_per_px();
-    vec3 n = texelFetch(u_view_normal, px, 0).xyz;
-    float n2 = dot(n, n);
-    // a zero-length or non-finite normal falls back to facing the viewer
-    n = (n2 > 1e-12 && !isinf(n2)) ? n * inversesqrt(n2) : vec3(0.0, 0.0, 1.0);
-
-    // The radius of influence projected to pixels at this depth (R_px = R * focal_px / z), clamped.
-    float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
+    float radius_px = aob_radius_px(pix.z);
     float step_px = radius_px / float(STEPS);
-    vec2 jitter = aob_jitter(px);
+    vec2 jitter = aob_jitter(pix.px);
 
     ivec2 size = ivec2(u_resolution);
     float occlusion = 0.0;
@@ -69,7 +57,7 @@ void main() {
     // (README "Built-in methods").
     int k = 0;
     do {
-        float theta = HBAO_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
+        float theta = AOB_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
         vec2 dir = vec2(cos(theta), sin(theta));
 #if SNAP_TEXELS
         // Snap the step, not each sample (as NVIDIA's HBAO sample does): every sample is a texel
@@ -84,7 +72,7 @@ void main() {
         // (ratios of its components) do not see: no normalize
         vec2 march = step_vec;
         vec2 ray_step = step_vec * ray_per_px;
-        float steps_inside = aob_steps_on_screen(px, step_vec, size).x;
+        float steps_inside = aob_steps_on_screen(pix.px, step_vec, size).x;
 #else
         vec2 march = dir;
         vec2 ray_step = dir * (step_px * ray_per_px);
@@ -100,7 +88,7 @@ void main() {
 #else
         vec3 slice_normal = vec3(march.y, -march.x, 0.0);
 #endif
-        vec3 tangent = cross(n, slice_normal);
+        vec3 tangent = cross(pix.n, slice_normal);
         // sin(t + bias) from sin t = T.z / |T| and cos t = |T.xy| / |T| (t in [-pi/2, pi/2])
         float inv_tangent_length = inversesqrt(max(dot(tangent, tangent), 1e-30));
         float sin_t = tangent.z * inv_tangent_length, cos_t = length(tangent.xy) * inv_tangent_length;
@@ -124,7 +112,7 @@ void main() {
             ivec2 texel = ivec2(floor(gl_FragCoord.xy + step_vec * float(j + 1)));
 #else
             ivec2 texel = ivec2(floor(gl_FragCoord.xy + dir * (step_px * (float(j) + 0.5 + jitter.y))));
-            inside[i] = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
+            inside[i] = aob_on_screen(texel);
 #endif
             depth[i] = texelFetch(u_view_depth, clamp(texel, ivec2(0), size - 1), 0).r;
         }
@@ -144,15 +132,16 @@ void main() {
             marching = marching && inside[i];
 #endif
             float zs = depth[i];
-            float dz = z - zs;  // d.z
-            float d_along = aob_march_along(frame, z, zs, t);
+            float dz = pix.z - zs;  // d.z
+            float d_along = aob_march_along(frame, pix.z, zs, t);
             float r2 = d_along * d_along + frame.cross_scale * (dz * dz);
             float inv_r = inversesqrt(r2);
             float r = r2 * inv_r;
             float s = dz * inv_r;
-            // Background is skipped and only occluders within R count. zs > 0 is the whole background
-            // test: an infinite or NaN depth makes r infinite or NaN, and so does r2 = 0 (r = 0 * inf),
-            // and either fails r < R, so a select never reads the NaN of s.
+            // Background is skipped and only occluders within R count. zs > 0 is all of the background
+            // rule (aob_is_background) that needs testing: an infinite or NaN depth makes r infinite or
+            // NaN, and so does r2 = 0 (r = 0 * inf), and either fails r < R, so a select never reads
+            // the NaN of s.
             float rise = s - sin_horizon;
             bool rises = marching && zs > 0.0 && r < float(RADIUS) && rise > HBAO_RISE_EPSILON;
 #if ATTENUATION == ATTENUATION_PER_SAMPLE

@@ -33,7 +33,8 @@ def pcg3d_unit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray,
         v[1] = v[1] + v[2] * v[0]
         v[2] = v[2] + v[0] * v[1]
     scale = f32(1.0 / 16777216.0)
-    return tuple((c >> np.uint32(8)).astype(f32) * scale for c in v)
+    ux, uy, uz = ((c >> np.uint32(8)).astype(f32) * scale for c in v)
+    return ux, uy, uz
 
 
 def _fract(x: np.ndarray) -> np.ndarray:

@@ -3,37 +3,31 @@
 // DIRECTIONS, STEPS, RADIUS, BIAS, INTENSITY, MAX_RADIUS_PX, DEINTERLEAVE and SEED are #defines from the
 // Python declaration; oracle.py repeats this arithmetic in NumPy. The inner loop has no branch:
 // every sample is fetched and weighted, invalid ones by a select to 0.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 #include "pcg3d.glsl"
 
-const float HBAOP_TWO_PI = 6.28318530717958647692;
 const float HBAOP_INV_R2 = 1.0 / (float(RADIUS) * float(RADIUS));
 // a sample along the normal at the pixel counts 1: the largest clamp(N.V - bias) is 1 - bias
 const int HBAOP_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (as hbao: llvmpipe erred past 32)
 const float HBAOP_SCALE = float(INTENSITY) / (float(DIRECTIONS * STEPS) * (1.0 - float(BIAS)));
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    if (!(z > 0.0) || isinf(z)) {
+    AobPixel pix;
+    if (!aob_pixel(pix)) {
         out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
         return;
     }
-    vec3 p = aob_view_position(vec2(px) + 0.5, z);
     // A texel's view ray is ray_per_px * texel + ray_origin (its centre's unprojection folded into one
     // multiply-add, aobench/glsl/view_position.glsl), and its position zs * ray.
     vec2 ray_per_px = aob_view_ray_per_px();
     vec2 ray_origin = aob_view_ray(vec2(0.5)).xy;
-    vec3 n = texelFetch(u_view_normal, px, 0).xyz;
-    float n2 = dot(n, n);
-    n = (n2 > 1e-12 && !isinf(n2)) ? n * inversesqrt(n2) : vec3(0.0, 0.0, 1.0);
 
-    float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
+    float radius_px = aob_radius_px(pix.z);
     float step_px = radius_px / float(STEPS + 1);
 #if DEINTERLEAVE
-    vec3 h = aob_pcg3d_unit(uvec3(px & 3, uint(SEED)));  // one layer per place in the 4x4 tile
+    vec3 h = aob_pcg3d_unit(uvec3(pix.px & 3, uint(SEED)));  // one layer per place in the 4x4 tile
 #else
-    vec3 h = aob_pcg3d_unit(uvec3(px, uint(SEED)));
+    vec3 h = aob_pcg3d_unit(uvec3(pix.px, uint(SEED)));
 #endif
     ivec2 size = ivec2(u_resolution);
     float occlusion = 0.0;
@@ -42,7 +36,7 @@ void main() {
     // fetch (a function call) is stored and reloaded around it (README "Built-in methods", as hbao).
     int k = 0;
     do {
-        float theta = HBAOP_TWO_PI * (float(k) + h.x) / float(DIRECTIONS);
+        float theta = AOB_TWO_PI * (float(k) + h.x) / float(DIRECTIONS);
         vec2 dir = vec2(cos(theta), sin(theta));
         // the first sample at least 1 px out, so it is never the pixel's own texel
         float ray_px = 1.0 + h.y * step_px;
@@ -57,13 +51,13 @@ void main() {
             for (int i = 0; i < HBAOP_BATCH && j0 + i < STEPS; ++i) {
                 ivec2 texel = texels[i];
                 float zs = depth[i];
-                bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, size));
-                vec3 v = zs * vec3(vec2(texel) * ray_per_px + ray_origin, -1.0) - p;
+                bool inside = aob_on_screen(texel);
+                vec3 v = zs * vec3(vec2(texel) * ray_per_px + ray_origin, -1.0) - pix.p;
                 float vv = dot(v, v);
-                float a = clamp(dot(n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
+                float a = clamp(dot(pix.n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
                     * clamp(1.0 - vv * HBAOP_INV_R2, 0.0, 1.0);
-                // background (depth 0) and non-finite depth are open; a select, not a branch
-                occlusion += (inside && zs > 0.0 && !isinf(zs)) ? a : 0.0;
+                // off the screen or background: open (a select, not a branch)
+                occlusion += (inside && !aob_is_background(zs)) ? a : 0.0;
             }
         }
     } while (++k < DIRECTIONS);

@@ -7,12 +7,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from aobench_methods.hbao.oracle import TWO_PI, pcg3d_unit
-from aobench_methods.screen_oracle import finish, screen_inputs, texel_margin
 
 from aobench.gbuffer import GBuffer
 from aobench.scene import Camera
 
+from ..hbao.oracle import TWO_PI, pcg3d_unit
+from ..screen_oracle import finish, screen_inputs, texel_margin
 from . import LOG_Q, MAX_MIP_LEVEL
 
 f32 = np.float32

@@ -105,14 +105,14 @@ class SSAOMethod(GLScreenMethod):
             range=(0.0, float("inf")),
             exclusive_min=True,
             from_definition="radius",
-            allow_inf=True,  # a kernel at infinity lands off-screen and reads open (tests/test_ssao.py)
+            allow_inf=True,  # a kernel at infinity lands off-screen and reads open (test_ssao.py)
         ),
         # No upper bound: the bias is a length, so a scene modelled 1000 times larger needs a bias 1000
         # times larger (the stress suite's scale invariance found the former cap of 10 refusing 25).
         # inf is its limit: every hit pixel reads 1 (tests/test_stress.py). The default is a fraction of
         # the definition's radius, not a fixed length: a fixed 0.025 exceeded R = 0.02 (every sample
         # open) and was too small beside large radii; 0.1 R, where the calibrated error on
-        # sphere_on_plane falls with samples and 0.025 R's does not (tests/test_ssao.py).
+        # sphere_on_plane falls with samples and 0.025 R's does not (test_ssao.py).
         Param(
             "bias",
             float,

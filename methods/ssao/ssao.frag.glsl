@@ -3,18 +3,21 @@
 // SAMPLES, KERNEL, NOISE, RANGE_CHECK, TEXEL_PLANE, SSAO_NOISE_TILE and SSAO_MIN_TANGENT_LENGTH2 are #defines and
 // the kernel, the noise tile, the radius and the bias uniforms, all from methods/ssao/__init__.py.
 // methods/ssao/oracle.py mirrors this file line by line; change both together.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 
 uniform float u_ssao_radius;                                  // R, scene units
 uniform float u_ssao_bias;                                    // depth bias, scene units
 uniform vec3 u_ssao_kernel[SAMPLES];                          // points in the unit (hemi)sphere
 uniform vec3 u_ssao_noise[SSAO_NOISE_TILE * SSAO_NOISE_TILE]; // unit vectors in the view xy plane
 
-// Geometry the rasterizer can have drawn: background, NaN and infinite texels hold 0 after the
-// upload; a negative depth or one beyond the far plane is no geometry either.
-bool ssao_valid_depth(float view_depth) { return view_depth > 0.0 && view_depth <= u_far; }
+// Geometry the rasterizer can have drawn: not background (aob_is_background, the rule of every
+// pass) and, this method's own addition (methods/ssao/__init__.py, "Robustness"), not beyond the
+// far plane either.
+bool ssao_valid_depth(float view_depth) { return !aob_is_background(view_depth) && view_depth <= u_far; }
 
-// Unit normal, or the view direction when the G-buffer's is zero, not finite or overflows.
+// Unit normal, or the view direction when the G-buffer's is zero, not finite or overflows: this
+// method's own rule, which its oracle mirrors (aob_safe_normal of the prologue also normalises a
+// finite square length of 1e30 or more; aobench's G-buffer normals are unit, where both agree).
 vec3 ssao_normal(vec3 n) {
     float len2 = dot(n, n);
     return len2 > 1e-12 && len2 < 1e30 ? n * inversesqrt(len2) : vec3(0.0, 0.0, 1.0);
@@ -44,7 +47,7 @@ vec3 ssao_tangent(vec3 n, vec3 r) {
 // front of the sample, which reads s_depth, never occluded. A NaN (0 / 0) keeps the stored depth.
 float ssao_surface_depth(vec3 n, vec3 s, float s_depth, ivec2 texel, float z_occluder) {
 #if TEXEL_PLANE
-    vec3 q = aob_view_position(vec2(texel) + 0.5, z_occluder);
+    vec3 q = aob_texel_position(texel, z_occluder);
     float t = dot(n, q) / (dot(n.xy, s.xy) / s_depth - n.z);
     return t > 0.0 ? max(t, z_occluder) : (t <= 0.0 ? s_depth : z_occluder);
 #else
@@ -53,22 +56,20 @@ float ssao_surface_depth(vec3 n, vec3 s, float s_depth, ivec2 texel, float z_occ
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    if (!ssao_valid_depth(z)) {
+    AobPixel pix;
+    if (!aob_pixel(pix) || !ssao_valid_depth(pix.z)) {
         out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
         return;
     }
-    vec3 p = aob_view_position(vec2(px) + 0.5, z);
-    vec3 n = ssao_normal(texelFetch(u_view_normal, px, 0).xyz);
-    vec3 r = u_ssao_noise[(px.y % SSAO_NOISE_TILE) * SSAO_NOISE_TILE + px.x % SSAO_NOISE_TILE];
+    vec3 n = ssao_normal(texelFetch(u_view_normal, pix.px, 0).xyz);  // not pix.n: the rule above
+    vec3 r = u_ssao_noise[(pix.px.y % SSAO_NOISE_TILE) * SSAO_NOISE_TILE + pix.px.x % SSAO_NOISE_TILE];
     vec3 t = ssao_tangent(n, r);
     vec3 b = cross(n, t);
 
     float occlusion = 0.0;
     for (int i = 0; i < SAMPLES; ++i) {
         vec3 k = u_ssao_kernel[i];
-        vec3 s = p + (t * k.x + b * k.y + n * k.z) * u_ssao_radius;
+        vec3 s = pix.p + (t * k.x + b * k.y + n * k.z) * u_ssao_radius;
         float s_depth = -s.z;
         if (!(s_depth > 0.0)) continue;  // behind the camera (or not finite)
         vec2 ndc = s.xy / (s_depth * u_tan_half_fov);
@@ -83,7 +84,7 @@ void main() {
 #if RANGE_CHECK
         // smoothstep(0, 1, R / dz) without the division by zero: the ratio is >= 1 (weight 1)
         // exactly when dz <= R.
-        float dz = abs(z - z_occluder);
+        float dz = abs(pix.z - z_occluder);
         float ratio = dz > u_ssao_radius ? u_ssao_radius / dz : 1.0;
         weight = ratio * ratio * (3.0 - 2.0 * ratio);
 #endif

@@ -8,7 +8,7 @@
 // alone). With CLAMP the history is clamped to the min and max of the 3x3 hit neighbourhood of this
 // frame's input. Output: mix(history, input, ALPHA). aobench/temporal.py (reprojected) is the same
 // reprojection in NumPy; change both together.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 
 uniform sampler2D u_source;      // this frame's input, bottom-first
 uniform sampler2D u_history;     // the previous frame's output, bottom-first
@@ -19,14 +19,14 @@ uniform vec2 u_prev_resolution;
 uniform int u_has_history;       // 0 on a path's first frame
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    float current = texelFetch(u_source, px, 0).r;
-    if (aob_is_background(z) || u_has_history == 0) {
+    AobPixel pix;
+    bool surface = aob_pixel(pix);
+    float current = texelFetch(u_source, pix.px, 0).r;
+    if (!surface || u_has_history == 0) {
         out_accessibility = current;
         return;
     }
-    vec3 q = (u_reproject * vec4(aob_view_position(gl_FragCoord.xy, z), 1.0)).xyz;
+    vec3 q = (u_reproject * vec4(pix.p, 1.0)).xyz;
     float zq = -q.z;
     if (!(zq > 0.0)) {
         out_accessibility = current;
@@ -62,11 +62,10 @@ void main() {
     }
 #if CLAMP
     float lo = current, hi = current;
-    ivec2 here = ivec2(u_resolution);
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
-            ivec2 n = px + ivec2(dx, dy);
-            if (any(lessThan(n, ivec2(0))) || any(greaterThanEqual(n, here))) continue;
+            ivec2 n = pix.px + ivec2(dx, dy);
+            if (!aob_on_screen(n)) continue;
             if (aob_is_background(texelFetch(u_view_depth, n, 0).r)) continue;
             float a = texelFetch(u_source, n, 0).r;
             lo = min(lo, a);

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+from aobench.definition import WEIGHTINGS
 from aobench.methods import Estimate, GLScreenMethod, Param, register_method
 from aobench.methods.params import jitter_params, max_radius_px_param, radius_param
 
@@ -51,7 +52,7 @@ class VBAOMethod(GLScreenMethod):
             str,
             None,
             "measure of a sector: solid angle (uniform) or projected solid angle (cosine)",
-            choices=("uniform", "cosine"),
+            choices=WEIGHTINGS,
             from_definition="weighting",
         ),
         *jitter_params("per-pixel slice rotation and step jitter"),

@@ -11,10 +11,11 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from aobench_methods.gtao.oracle import HALF_PI, PI, f32, side_samples, slice_geometry, slice_setup
 
 from aobench.gbuffer import GBuffer
 from aobench.scene import Camera
+
+from ..gtao.oracle import HALF_PI, PI, f32, side_samples, slice_geometry, slice_setup
 
 SECTORS = 32
 SECTOR_ANGLE = PI / f32(SECTORS)

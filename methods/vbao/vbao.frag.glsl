@@ -3,7 +3,7 @@
 // Lighting with Visibility Bitmask", The Visual Computer 39 (2023). SLICES, STEPS, RADIUS,
 // MAX_RADIUS_PX, THICKNESS, WEIGHTING, JITTER and SEED are #defines injected from the Python
 // declaration (methods/vbao/__init__.py); oracle.py repeats this arithmetic in NumPy.
-#include "screen_pass.glsl"
+#include "prologue.glsl"
 #include "pcg3d.glsl"
 #include "jitter.glsl"
 #include "horizon_slice.glsl"
@@ -48,9 +48,9 @@ uint vbao_side(vec2 step_vec, float side, vec3 p, vec3 v, AobSlice s) {
         vec2 pos = gl_FragCoord.xy + step_vec * (side * float(j));
         ivec2 texel = ivec2(floor(pos));
         // Samples that leave the screen end the march: nothing is known beyond the border.
-        if (any(lessThan(texel, ivec2(0))) || any(greaterThanEqual(texel, ivec2(u_resolution)))) break;
+        if (!aob_on_screen(texel)) break;
         float zs = texelFetch(u_view_depth, texel, 0).r;
-        if (aob_depth_is_background(zs)) continue;
+        if (aob_is_background(zs)) continue;
         vec3 front = aob_view_position(pos, zs) - p;
         float r = length(front);
         if (!(r > 0.0 && r < float(RADIUS))) continue;  // only occluders within R count
@@ -84,19 +84,14 @@ vec2 vbao_measure_angle(float theta, float gamma) {
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
-    float z = texelFetch(u_view_depth, px, 0).r;
-    if (aob_depth_is_background(z)) {
+    AobPixel pix;
+    if (!aob_pixel(pix)) {
         out_accessibility = 1.0;  // the wrapper writes NaN on background pixels
         return;
     }
-    vec3 p = aob_view_position(vec2(px) + 0.5, z);
-    vec3 n = aob_safe_normal(texelFetch(u_view_normal, px, 0).xyz);
-    vec3 v = normalize(-p);
-    // The radius projected to pixels at this depth (R_px = R * focal_px / z, as HBAO), clamped.
-    float radius_px = min(float(RADIUS) * u_focal_px / z, float(MAX_RADIUS_PX));
-    float step_px = radius_px / float(STEPS);
-    vec2 jitter = aob_jitter(px);
+    vec3 v = normalize(-pix.p);
+    float step_px = aob_radius_px(pix.z) / float(STEPS);
+    vec2 jitter = aob_jitter(pix.px);
 
     float visibility = 0.0, hemisphere = 0.0;
     // A do-while, not a for: a rolled for loop on llvmpipe runs its body once more with every lane off
@@ -105,8 +100,8 @@ void main() {
     do {
         // slices cover half a turn: each one marches both ways
         float phi = AOB_PI * (float(k) + jitter.x) / float(SLICES);
-        AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, n);
-        uint occluded = vbao_side(s.step_vec, 1.0, p, v, s) | vbao_side(s.step_vec, -1.0, p, v, s);
+        AobSlice s = aob_slice(vec2(cos(phi), sin(phi)), step_px, jitter.y, v, pix.n);
+        uint occluded = vbao_side(s.step_vec, 1.0, pix.p, v, s) | vbao_side(s.step_vec, -1.0, pix.p, v, s);
         float start = s.gamma - AOB_HALF_PI;
         // the sector boundaries' cosines by rotation from the first (two trigonometric calls a slice,
         // not one a sector; rounding grows by about an ulp a sector)

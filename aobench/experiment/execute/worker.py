@@ -6,7 +6,7 @@ task at a time: timed tasks never share the machine with other rendering. It sco
 run itself and stores the run and its score only once scoring succeeded, so a result that cannot
 be scored never enters the store.
 
-Run as its own program (``python -m aobench.experiment.worker FD STORE PLUGINS``) by the local
+Run as its own program (``python -m aobench.experiment.execute.worker FD STORE PLUGINS``) by the local
 executor, so ``aobench.run`` works from a plain script with no ``__main__`` guard.
 """
 
@@ -22,16 +22,14 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from aobench.definition import AODefinition
+from aobench.experiment.execute.task import ReferenceOutcome, ReferenceTask, RunMeta, RunOutcome, RunTask
 from aobench.experiment.store import ArtifactStore
-from aobench.experiment.task import ReferenceOutcome, ReferenceTask, RunOutcome, RunTask
 from aobench.gbuffer import GBuffer
-from aobench.provenance import load_average
-from aobench.timing import CalibrationKernel, adaptive_times, choose_clock, timing_stats
+from aobench.timing import CalibrationKernel, choose_clock, timed_loop, timing_stats
 
 
 class TaskError(Exception):
@@ -120,7 +118,7 @@ class Worker:
         r = trace_reference(
             scene,
             cam,
-            AODefinition(**task.definition),
+            task.definition,
             target_stderr=task.target_stderr,
             max_spp=task.max_spp,
             seed=task.seed,
@@ -196,7 +194,7 @@ class Worker:
         # report's image grid reads it instead of computing FLIP again (README "Reports", "Speed").
         flip = {"flip": maps["flip"].astype(np.float32)} if "flip" in maps else None
         self.store.put("score", task.score_key, flip, {"metrics": metrics, "run": task.key})
-        return RunOutcome(meta, metrics, cache_hit=cached is not None)
+        return RunOutcome(cast(RunMeta, meta), metrics, cache_hit=cached is not None)
 
     def definition_scores(self, task: RunTask, accessibility: np.ndarray, gbuffer_mask, ref) -> dict:
         """The errors against the method's own definition and after calibration (NaN where they do
@@ -227,7 +225,7 @@ class Worker:
         r = trace_heightfield(
             g,
             cam,
-            AODefinition(**task.definition),
+            task.definition,
             thickness=thickness,
             border=spec["border"],
             target_stderr=spec["target_stderr"],
@@ -277,7 +275,7 @@ class Worker:
         from aobench.methods import Frame
 
         method = self._instance(task.method)
-        frame = Frame(scene, cam, g, AODefinition(**task.definition), self.ctx, frame_index=cam.frame or 0)
+        frame = Frame(scene, cam, g, task.definition, self.ctx, frame_index=cam.frame or 0)
         frame.history = self.history(task, scene)
         clock = choose_clock(task.clock, method.backend, self.renderer)
         t_prepare = time.perf_counter()
@@ -291,13 +289,19 @@ class Worker:
                 stages.append(self._instance(name).prepare(frame, params))
             prepare_ms = (time.perf_counter() - t_prepare) * 1e3
             passes = [p, *stages]
-            for _ in range(task.warmup):
-                self._timed(passes, clock)
-            load, calibration_ms = load_average(), self.calibration.time_ms()  # the machine, just before
             # apart (the method, then the post passes on its output) and together (what is reported)
-            method_times = [self._timed([p], clock) for _ in range(task.repeats)] if stages else []
-            post_times = [self._timed(stages, clock) for _ in range(task.repeats)] if stages else []
-            times = adaptive_times(lambda: self._timed(passes, clock), task.repeats, task.max_repeats, task.rel_ci)
+            timed = timed_loop(
+                self.ctx,
+                passes,
+                clock,
+                warmup=task.warmup,
+                repeats=task.repeats,
+                max_repeats=task.max_repeats,
+                rel_ci=task.rel_ci,
+                calibration=self.calibration,
+                split=1,
+            )
+            times, method_times, post_times = timed.times_ms, timed.method_times_ms, timed.post_times_ms
             accessibility = check_accessibility(passes[-1].read(), g.mask.shape, task.method)
             own = check_accessibility(p.read(), g.mask.shape, task.method) if stages else None
         finally:
@@ -310,8 +314,8 @@ class Worker:
             "renderer": renderer,
             "gbuffer_time_ms": g.time_ms,
             "prepare_ms": prepare_ms,
-            "load_avg": load,
-            "calibration_ms": calibration_ms,
+            "load_avg": timed.load_avg,
+            "calibration_ms": timed.calibration_ms,
             **self.provenance,
         }
         meta = {
@@ -331,21 +335,6 @@ class Worker:
             **common,
         }
         return accessibility, meta, (own, own_meta)
-
-    def _timed(self, passes, clock: str) -> float:
-        """One timed execution of ``passes`` in order, in ms."""
-        if clock == "gl_query":
-            query = self.ctx.query(time=True)
-            with query:
-                for p in passes:
-                    p.execute()
-            passes[-1].finish()
-            return query.elapsed / 1e6
-        t0 = time.perf_counter()
-        for p in passes:
-            p.execute()
-        passes[-1].finish()
-        return (time.perf_counter() - t0) * 1e3
 
     def _variant(self) -> str:
         from aobench.runtime import select_mitsuba_variant

@@ -111,7 +111,7 @@ def test_the_dome_seen_from_inside_is_beyond_a_height_field(ctx, weighting, low)
 
 def test_a_thick_mask_is_gtao_and_a_thin_one_lets_light_behind(ctx, scene_dir):
     """With a thickness far beyond the scene every sample hides all below its front: the mask is a
-    height field and agrees with GTAO (tests/test_gtao.py) up to its 32-sector quantization (measured
+    height field and agrees with GTAO (methods/gtao/test_gtao.py) up to its 32-sector quantization (measured
     mean |difference| 0.0003 on sphere_on_plane at 96 x 72). A thin mask (0.05 R) lets light pass
     behind the sphere, so it reads lighter on average."""
     scene = load_scene(scene_dir / "sphere_on_plane.yaml")

@@ -171,6 +171,7 @@ def _plane_bounds(frame: Frame, params: dict) -> tuple[np.ndarray, np.ndarray, n
     if max g < bias - delta; with the range check off (weights 1) and every sample on screen,
     1 - #possibly/N <= A <= 1 - #certainly/N.
     """
+    assert frame.gbuffer.view_depth is not None  # SSAOMethod.channels names it, so every frame here has it
     z = frame.gbuffer.view_depth.astype(np.float64)
     delta = float(np.abs(np.diff(z, axis=0)).max())
     kernel, _ = ssao_constants(params)

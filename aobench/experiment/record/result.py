@@ -16,7 +16,7 @@ class RunResult:
         self.run_dir = run_dir
         self.rows = rows
         self.failures = failures
-        self.replayed = replayed  # written from a replay record (aobench/experiment/replay.py), nothing planned
+        self.replayed = replayed  # written from a replay record (aobench/experiment/record/replay.py), nothing planned
 
     @functools.cached_property
     def table(self):

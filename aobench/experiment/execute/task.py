@@ -1,14 +1,19 @@
 """The typed tasks the runner hands to a worker, and what a worker hands back.
 
-Tasks are plain frozen dataclasses of built-in values, so they pickle the same way to a local
-worker process and to a Ray actor. A worker scores a method run itself, and the runner never
-recomputes a score: the row is exactly what the worker measured and checked.
+Tasks are plain frozen dataclasses of built-in values and the frozen :class:`AODefinition`, so they
+pickle the same way to a local worker process and to a Ray actor. A worker scores a method run
+itself, and the runner never recomputes a score: the row is exactly what the worker measured and
+checked. What comes back is typed too: :class:`RunMeta` (the stored run's times and provenance) and
+:data:`Metrics` (the score, one value per metric column of aobench/metrics.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypedDict
+
+from aobench.definition import AODefinition
+from aobench.timing import DEFAULT_MAX_REPEATS, DEFAULT_REL_CI
 
 
 @dataclass(frozen=True)
@@ -24,7 +29,7 @@ class ViewSpec:
 class ReferenceTask:
     view: ViewSpec
     key: str
-    definition: dict[str, Any]
+    definition: AODefinition
     target_stderr: float
     max_spp: int
     seed: int
@@ -41,7 +46,7 @@ class ReferenceTask:
 class RunTask:
     view: ViewSpec
     key: str
-    definition: dict[str, Any]
+    definition: AODefinition
     method: str
     params: dict[str, Any]
     gbuffer_key: str
@@ -58,8 +63,8 @@ class RunTask:
     stage_key: str | None = None  # with post passes: where the method's own output is stored too
     native_reference_key: str | None = None  # the reference of the definition the method estimates
     calibrate: bool = False  # an obscurance method: also the error after the best power remap
-    max_repeats: int = 30
-    rel_ci: float = 0.05
+    max_repeats: int = DEFAULT_MAX_REPEATS
+    rel_ci: float = DEFAULT_REL_CI
     heightfield: dict[str, Any] | None = None  # the height-field reference: key, thickness, border, stopping rule
     # a temporal pipeline's previous frame: its run key, G-buffer key and channels, camera name
     history: dict[str, Any] | None = None
@@ -67,12 +72,44 @@ class RunTask:
     kind = "run"
 
 
+class RunMeta(TypedDict, total=False):
+    """A method run's stored metadata, as the worker writes it beside the run's output in the store
+    (aobench/experiment/execute/worker.py ``render``) and the row's timing and provenance columns read
+    it (aobench/results/contract.py RUN_COLUMNS). Not total: a run stored by an older aobench lacks the
+    later keys, and its row gets NaN or None there."""
+
+    time_ms_median: float  # timing_stats (aobench/timing.py) of the timed repeats
+    time_ms_iqr: float
+    time_ms_min: float
+    time_ms_ci_low: float
+    time_ms_ci_high: float
+    repeats: int
+    times_ms: list[float]
+    method_time_ms: float
+    post_time_ms: float
+    clock: str
+    renderer: str
+    gbuffer_time_ms: float
+    prepare_ms: float
+    load_avg: float
+    calibration_ms: float
+    node: str  # the worker's provenance (aobench/provenance.py)
+    host: str
+    machine: str
+
+
+# A score: metric column name -> value (float, or int for a count such as pixels); the names are
+# aobench/metrics.py's columns, a registry that plugins and later versions extend, so a mapping and
+# not a fixed record.
+Metrics = dict[str, float | int]
+
+
 @dataclass
 class RunOutcome:
     """A scored method run: the run's stored metadata (times, clock, renderer) and its metrics."""
 
-    meta: dict[str, Any]
-    metrics: dict[str, Any]
+    meta: RunMeta
+    metrics: Metrics
     cache_hit: bool  # the accessibility (and so its times) came from the store; only the score is new
     task_time_s: float = 0.0
 

@@ -1,7 +1,12 @@
 """The experiment file format (YAML), validated with pydantic: unknown keys are errors.
 
-Documented in the README, section "Experiment files". Paths (scenes, output, plugin_paths)
-are relative to the experiment file; a scene may be named instead (README "Scene files").
+Documented in docs/experiments.md, "Experiment files". Paths (scenes, output, plugin_paths)
+are relative to the experiment file; a scene may be named instead (docs/scenes.md, "Scene files").
+
+The only home of the experiment-level defaults: a default that is also the AO definition's, the
+reference's, the timing protocol's or a time limit's is read from where that is declared
+(aobench/definition.py, aobench/timing.py, aobench/timelimit.py), so the command line, the task and
+the report agree with the schema.
 """
 
 from __future__ import annotations
@@ -12,9 +17,20 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from aobench import catalog
+from aobench.definition import (
+    DEFAULT_FALLOFF,
+    DEFAULT_MAX_SPP,
+    DEFAULT_RADIUS,
+    DEFAULT_TARGET_STDERR,
+    DEFAULT_WEIGHTING,
+    Falloff,
+    Weighting,
+)
 from aobench.errors import ConfigError
-from aobench.experiment.output_folder import DEFAULT_OUTPUT
+from aobench.experiment.record.output_folder import DEFAULT_OUTPUT
 from aobench.scene.camera import MAX_RESOLUTION
+from aobench.timelimit import DEFAULT_TIME_LIMIT_S
+from aobench.timing import DEFAULT_MAX_REPEATS, DEFAULT_REL_CI, DEFAULT_REPEATS, DEFAULT_WARMUP
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Resolution = tuple[Annotated[int, Field(ge=1, le=MAX_RESOLUTION)], Annotated[int, Field(ge=1, le=MAX_RESOLUTION)]]
@@ -78,22 +94,19 @@ class SceneEntry(_Strict):
         """The scene file this entry names; ``where`` (the key path) leads every error."""
         if self.name is not None:
             return catalog.shipped("scenes", self.name, f"{where}.name")
+        assert self.path is not None  # _one_source: a path where there is no name
         path, _ = catalog.find("scenes", self.path, base, where, by_name=self._bare)
         if not path.is_file():
             raise ConfigError(f"{where if self._bare else where + '.path'}: scene file {path} not found")
         return path
 
 
-Falloff = Literal["none", "linear", "quadratic"]
-Weighting = Literal["uniform", "cosine"]
-
-
 class AOSpec(_Strict):
     """The AO definition to score against; a list in any field sweeps it (README, "Experiment files")."""
 
-    radius: Positive | Annotated[list[Positive], Field(min_length=1)] = 1.0
-    falloff: Falloff | Annotated[list[Falloff], Field(min_length=1)] = "linear"
-    weighting: Weighting | Annotated[list[Weighting], Field(min_length=1)] = "uniform"
+    radius: Positive | Annotated[list[Positive], Field(min_length=1)] = DEFAULT_RADIUS
+    falloff: Falloff | Annotated[list[Falloff], Field(min_length=1)] = DEFAULT_FALLOFF
+    weighting: Weighting | Annotated[list[Weighting], Field(min_length=1)] = DEFAULT_WEIGHTING
 
     def definitions(self) -> list[tuple[float, str, str]]:
         """(radius, falloff, weighting) of every combination of the listed values, in order."""
@@ -115,8 +128,8 @@ class HeightfieldSpec(_Strict):
 
 
 class ReferenceSpec(_Strict):
-    target_stderr: Positive = 0.002
-    max_spp: Annotated[int, Field(ge=1)] = 16384
+    target_stderr: Positive = DEFAULT_TARGET_STDERR
+    max_spp: Annotated[int, Field(ge=1)] = DEFAULT_MAX_SPP
     seed: Annotated[int, Field(ge=0)] = 0
     # the watchdog of one reference task (seconds); not part of the reference's cache key
     time_limit_s: Positive = 3600.0
@@ -152,11 +165,11 @@ class MethodSpec(_Strict):
 
 
 class TimingSpec(_Strict):
-    warmup: Annotated[int, Field(ge=0, le=100)] = 1
-    repeats: Annotated[int, Field(ge=1, le=1000)] = 5  # at least; then until the interval is within rel_ci
-    max_repeats: Annotated[int, Field(ge=1, le=1000)] = 30
-    rel_ci: Annotated[float, Field(gt=0, le=1)] = 0.05  # half-width of the median's 95% interval, relative
-    time_limit_s: Positive = 300.0  # the watchdog of one method run; not part of any cache key
+    warmup: Annotated[int, Field(ge=0, le=100)] = DEFAULT_WARMUP
+    repeats: Annotated[int, Field(ge=1, le=1000)] = DEFAULT_REPEATS  # at least; then until within rel_ci
+    max_repeats: Annotated[int, Field(ge=1, le=1000)] = DEFAULT_MAX_REPEATS
+    rel_ci: Annotated[float, Field(gt=0, le=1)] = DEFAULT_REL_CI  # the median's 95% interval, relative
+    time_limit_s: Positive = DEFAULT_TIME_LIMIT_S  # the watchdog of one method run; not part of any cache key
     clock: Literal["auto", "wall_finish", "gl_query", "wall"] = "auto"
     # the ray executor: time on a host that runs several Ray nodes (README, "Ray"); not in any key
     shared_host: Literal["refuse", "allow"] = "refuse"

@@ -1,10 +1,10 @@
-"""Executors hand tasks to worker processes and yield their outcomes.
+"""Executors hand tasks to worker processes and yield their outcomes, behind one protocol (:class:`Executor`).
 
 ``local``: one worker process on this machine, one task at a time, restarted after a crash or a
-timeout. ``ray``: one worker actor per host of a Ray cluster (aobench/experiment/ray_executor.py).
-Both run the same :class:`aobench.experiment.worker.Worker`, so they give the same results.
+timeout. ``ray``: one worker actor per host of a Ray cluster (aobench/experiment/execute/ray_executor.py).
+Both run the same :class:`aobench.experiment.execute.worker.Worker`, so they give the same results.
 
-The local worker is its own program (``python -m aobench.experiment.worker``) talking over a
+The local worker is its own program (``python -m aobench.experiment.execute.worker``) talking over a
 socket pair, not a multiprocessing child: nothing re-imports the caller's script, so
 ``aobench.run`` needs no ``if __name__ == "__main__"`` guard. Its stderr passes through to ours,
 and the last lines are kept to explain a worker that dies.
@@ -18,15 +18,20 @@ import os
 import subprocess
 import sys
 import threading
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from aobench.errors import UserError
+from aobench.timelimit import WORKER_START_TIMEOUT_S as START_TIMEOUT_S
 
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
 
-START_TIMEOUT_S = 300.0
+    from aobench.experiment.execute.task import ReferenceTask, RunTask
+
+Job = TypeVar("Job")
+
 STDERR_LINES_KEPT = 20
 
 
@@ -34,8 +39,41 @@ class WorkerStartError(UserError):
     """The worker process could not start (no GL, no LLVM, a broken install): nothing can run."""
 
 
+class Executor(Protocol):
+    """What the orchestrator runs tasks through (aobench/experiment/runner.py ``execute``, and a tuning
+    study's trials): ``map`` takes ``(job, task)`` pairs, the job being the caller's own handle, and
+    yields ``(job, status, result)`` as each task finishes, in any order: status ``ok`` with the task's
+    outcome (a RunOutcome or ReferenceOutcome), else ``failed`` or ``timeout`` with the error's text.
+    ``cluster``: what the run's manifest records of the machines (the Ray executor's nodes), or None."""
+
+    name: str
+
+    @property
+    def cluster(self) -> dict[str, Any] | None: ...
+
+    def map(self, items: Iterable[tuple[Job, RunTask | ReferenceTask]]) -> Iterator[tuple[Job, str, Any]]: ...
+
+    def close(self) -> None: ...
+
+
+def make_executor(
+    name: str, store_root: str, plugin_paths: list[str], address: str | None = None, shared_host: str = "refuse"
+) -> Executor:
+    """The executor called ``name`` (local or ray) over the store at ``store_root``."""
+    if name == "local":
+        if address:
+            raise UserError("--address is for the ray executor (use --executor ray)")
+        return LocalExecutor(store_root, plugin_paths)
+    if name == "ray":
+        from aobench.experiment.execute.ray_executor import RayExecutor
+
+        return RayExecutor(store_root, plugin_paths, address, shared_host=shared_host)
+    raise UserError(f"unknown executor {name!r} (local or ray)")
+
+
 class LocalExecutor:
     name = "local"
+    cluster: dict[str, Any] | None = None  # one machine: the manifest's own
 
     def __init__(self, store_root: str, plugin_paths: list[str]) -> None:
         self.store_root = store_root
@@ -51,13 +89,13 @@ class LocalExecutor:
         from multiprocessing.connection import Connection
 
         parent, child = socket.socketpair()
-        package_root = str(Path(__file__).resolve().parents[2])
+        package_root = str(Path(__file__).resolve().parents[3])  # the folder holding aobench/
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
         command = [
             sys.executable,
             "-m",
-            "aobench.experiment.worker",
+            "aobench.experiment.execute.worker",
             str(child.fileno()),
             self.store_root,
             json.dumps(self.plugin_paths),

@@ -21,6 +21,7 @@ def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
     """A new run folder ``<output>/<experiment>/<run-id>/`` with its images/ folder, and its id: the UTC
     time it started and the process, then ``-2``, ``-3`` ... when that folder exists already (two runs
     of one process in one second, as a replay after a run can be)."""
+    from aobench.results import layout
     from aobench.results.contract import contained
 
     base = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
@@ -31,7 +32,7 @@ def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
             run_dir.mkdir(parents=True)
         except FileExistsError:
             continue
-        (run_dir / "images").mkdir()
+        (run_dir / layout.IMAGES).mkdir()
         return run_id, run_dir
 
 

@@ -48,14 +48,14 @@ from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
+from aobench.experiment.execute.task import ReferenceTask, RunTask
 from aobench.experiment.store import ArtifactStore, Entry
-from aobench.experiment.task import ReferenceTask, RunTask
+from aobench.timelimit import WORKER_START_TIMEOUT_S as START_TIMEOUT_S
 
 CONNECT_TIMEOUT_S = 30.0  # joining a cluster: the socket probe and ray.init together
 PROBE_TIMEOUT_S = 5.0
 DEFAULT_GCS_PORT = 6379
 PLACEMENT_TIMEOUT_S = 120.0  # reserving the nodes' CPUs (other Ray work may hold them)
-START_TIMEOUT_S = 300.0  # an actor's GL context, Mitsuba and plugins, as the local worker's
 NODE_POLL_S = 2.0  # how often the node table is read for joined and lost nodes
 PIPELINE = 2  # tasks handed to an actor at once (run one after another): hides Ray's round trip
 DEATHS_TO_FAIL = 2  # a task that kills this many actors is a failure row
@@ -212,7 +212,7 @@ class _RayWorker:
         import ray
 
         from aobench import __version__
-        from aobench.experiment.worker import Worker
+        from aobench.experiment.execute.worker import Worker
         from aobench.provenance import versions
         from aobench.runtime.gl import egl_device_for_cuda
 
@@ -247,7 +247,7 @@ class _RayWorker:
         """("ok", outcome, the entries stored) or ("error", text, [])."""
         import ray
 
-        from aobench.experiment.worker import run_safely
+        from aobench.experiment.execute.worker import run_safely
 
         digest, relative, files = ray.get(scene) if isinstance(scene, ray.ObjectRef) else scene
         folder = self.scratch / "scenes" / digest

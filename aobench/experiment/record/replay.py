@@ -33,7 +33,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from aobench.experiment.output_folder import (
+from aobench.experiment.record.output_folder import (
     DEFAULT_OUTPUT,
     RunInterrupted,
     Stop,
@@ -42,7 +42,7 @@ from aobench.experiment.output_folder import (
     run_identity,
     stop_on_sigterm,
 )
-from aobench.experiment.result import RunResult
+from aobench.experiment.record.result import RunResult
 from aobench.experiment.store import ArtifactStore, content_key
 from aobench.fileio import atomic_write
 from aobench.results.contract import contained
@@ -179,13 +179,14 @@ def write_record(plan, fingerprint, manifest, rows, path_rows, copies, reads) ->
     and what a cached rerun writes, ``manifest``, ``rows`` and ``path_rows``; ``copies``: (kind, key,
     suffix, run-folder path) of each file under images/; ``reads``: the store entries that rerun
     reads (ArtifactStore.reads)."""
+    from aobench.results import layout
     from aobench.results.contract import paths_arrow, results_arrow
     from aobench.results.folder import parquet_bytes, row_line
 
-    files = {
-        "rows.jsonl": "".join(row_line(row) for row in rows).encode(),
-        "results.parquet": parquet_bytes(results_arrow(rows, plan.metrics)),
-        "paths.parquet": parquet_bytes(paths_arrow(path_rows)) if path_rows else None,
+    files = {  # the run folder's files a cached rerun writes, named by the layout
+        layout.ROWS: "".join(row_line(row) for row in rows).encode(),
+        layout.RESULTS: parquet_bytes(results_arrow(rows, plan.metrics)),
+        layout.PATHS: parquet_bytes(paths_arrow(path_rows)) if path_rows else None,
     }
     key = fingerprint["key"]
     stem = os.path.join(plan.store.root, KIND, key[:2], key)
