@@ -591,3 +591,20 @@ def test_scales_with_scene_is_refused_on_a_parameter_that_is_no_float():
 def test_a_malformed_definition_factor_is_refused(param, needle):
     with pytest.raises(DeclarationError, match=needle):
         param.check_declaration("m")
+
+
+def test_a_methods_tests_beside_it_are_not_part_of_its_source(tmp_path):
+    """Tests live in the method's folder (docs/plugins.md) but do not define it: editing one must not
+    change the method's source hash (and so recompute its cached results)."""
+    folder = new_method("probe_beside", tmp_path)
+    (cls,) = load_plugin_folder(folder)
+    names = {p.name for p in cls.source_files()}
+    assert "probe_beside.frag.glsl" in names and "__init__.py" in names and "test_probe_beside.py" not in names
+    before = cls.source_hash()
+    test = folder / "test_probe_beside.py"
+    test.write_text(test.read_text() + "\n# an edited test\n")
+    (folder / "conftest.py").write_text("# fixtures\n")
+    assert cls.source_hash() == before
+    shader = folder / "probe_beside.frag.glsl"
+    shader.write_text(shader.read_text() + "\n// an edited shader\n")
+    assert cls.source_hash() != before

@@ -63,6 +63,10 @@ def _checksum(record: dict) -> str:
     return hashlib.sha256(json.dumps(record, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
+class _Damaged(Exception):
+    """An entry that fails its checks, and why: :meth:`ArtifactStore.get` reports and removes it."""
+
+
 class ArtifactStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
@@ -90,7 +94,8 @@ class ArtifactStore:
         record = {**metadata, "key": key, "kind": kind, "created": time.time()}
         if arrays:
             buffer = io.BytesIO()
-            np.savez_compressed(buffer, **arrays)
+            # numpy's stub (>= 2.1) types **kwds as able to bind ``allow_pickle``; no entry array has that name
+            np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
             data = buffer.getvalue()
             atomic_write(base.with_suffix(".npz"), lambda fh: fh.write(data))
             record["npz_sha256"] = hashlib.sha256(data).hexdigest()
@@ -115,19 +120,27 @@ class ArtifactStore:
         the bytes checked against their checksums but the arrays left undecoded (``arrays`` empty),
         for a caller that only copies them. ``known``: the SHA-256 of this entry's JSON when it was last
         read intact (a replay record's); JSON of exactly those bytes is not checked again."""
-        entry = self._get(kind, key, fresh_after, decode, known)
+        try:
+            entry = self._get(kind, key, fresh_after, decode, known)
+        except _Damaged as damaged:
+            print(
+                f"aobench: store: {kind} entry {key[:12]} is damaged ({damaged}); removed, recomputing", file=sys.stderr
+            )
+            self.remove(kind, key)
+            return None
         if entry is not None and self.reads is not None:
             self.reads[(kind, key)] = entry.digest
         return entry
 
     def _get(self, kind: str, key: str, fresh_after: float | None, decode: bool, known: str | None) -> Entry | None:
+        """The checked entry, None when absent or stale; a damaged one raises _Damaged."""
         base = self._stem(kind, key)
         try:
             text = _read(base + ".json")
         except FileNotFoundError:
             return None
         except OSError as exc:
-            return self._damaged(kind, key, f"unreadable metadata ({exc.strerror or exc})")
+            raise _Damaged(f"unreadable metadata ({exc.strerror or exc})") from None
         text_digest = hashlib.sha256(text).hexdigest()
         try:
             meta = json.loads(text)
@@ -137,7 +150,7 @@ class ArtifactStore:
             if text_digest != known and stored != _checksum(meta):
                 raise ValueError("metadata does not match its checksum")
         except (ValueError, UnicodeDecodeError) as exc:
-            return self._damaged(kind, key, f"bad metadata: {exc}")
+            raise _Damaged(f"bad metadata: {exc}") from None
         if fresh_after is not None and float(meta.get("created", 0)) < fresh_after:
             return None
         digest = meta.get("npz_sha256")
@@ -146,9 +159,9 @@ class ArtifactStore:
         try:
             data = _read(base + ".npz")
         except OSError as exc:
-            return self._damaged(kind, key, f"arrays unreadable ({exc.strerror or exc})")
+            raise _Damaged(f"arrays unreadable ({exc.strerror or exc})") from None
         if hashlib.sha256(data).hexdigest() != digest:
-            return self._damaged(kind, key, "arrays do not match their checksum (truncated, flipped or edited)")
+            raise _Damaged("arrays do not match their checksum (truncated, flipped or edited)")
         arrays = {}
         try:
             if decode:
@@ -157,21 +170,16 @@ class ArtifactStore:
                 with np.load(io.BytesIO(data), allow_pickle=False) as npz:
                     arrays = {name: npz[name] for name in npz.files}
         except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
-            return self._damaged(kind, key, f"arrays do not load ({type(exc).__name__}: {exc})")
+            raise _Damaged(f"arrays do not load ({type(exc).__name__}: {exc})") from None
         preview = None
         if meta.get("png_sha256") is not None:
             try:
                 preview = _read(base + ".png")
             except OSError as exc:
-                return self._damaged(kind, key, f"preview unreadable ({exc.strerror or exc})")
+                raise _Damaged(f"preview unreadable ({exc.strerror or exc})") from None
             if hashlib.sha256(preview).hexdigest() != meta["png_sha256"]:
-                return self._damaged(kind, key, "preview does not match its checksum (truncated, flipped or edited)")
+                raise _Damaged("preview does not match its checksum (truncated, flipped or edited)")
         return Entry(meta, arrays, data, preview, text_digest)
-
-    def _damaged(self, kind: str, key: str, why: str) -> None:
-        print(f"aobench: store: {kind} entry {key[:12]} is damaged ({why}); removed, recomputing", file=sys.stderr)
-        self.remove(kind, key)
-        return None
 
     def remove(self, kind: str, key: str) -> None:
         base = self._base(kind, key)

@@ -82,7 +82,7 @@ def locate_compile_log(log: str, path: Path) -> str:
 def declared_uniforms(source: str) -> set[str]:
     """Names declared ``uniform`` in GLSL ``source`` (blocks by their block name), whatever the
     preprocessor would keep: a declaration inside an ``#if`` counts."""
-    names = set()
+    names: set[str] = set()
     for decl, end in _UNIFORM.findall(_COMMENT.sub(" ", source)):
         while _PARENS.search(decl):  # layout qualifiers, initialisers such as vec2(1, 2)
             decl = _PARENS.sub("", decl)

@@ -188,12 +188,19 @@ class Method(ABC):
 
     @classmethod
     def source_files(cls) -> list[Path]:
-        """Every file whose content defines this method: its folder's Python and GLSL, and shared includes."""
+        """Every file whose content defines this method: its folder's Python and GLSL, and shared includes.
+
+        A method's tests live beside it (docs/plugins.md) but do not define it: ``test_*.py`` and
+        ``conftest.py`` are left out, so editing a test recomputes nothing."""
         from aobench.glsl.source import source_files
 
         folder = cls.source_dir()
         files = {
-            p.resolve() for p in folder.rglob("*") if p.suffix in (".py", ".glsl") and "__pycache__" not in p.parts
+            p.resolve()
+            for p in folder.rglob("*")
+            if p.suffix in (".py", ".glsl")
+            and "__pycache__" not in p.parts
+            and not (p.name.startswith("test_") or p.name == "conftest.py")
         }
         for glsl in [p for p in files if p.suffix == ".glsl"]:
             files.update(source_files(glsl))

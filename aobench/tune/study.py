@@ -176,6 +176,7 @@ def _optimise(evaluator: Evaluator, space: dict, defaults: Evaluation, budgets, 
     multi = len(budgets) > 1
     limit = max(budgets) if budgets else None
     name = _sampler_name(settings.sampler, budgets)
+    sampler: optuna.samplers.BaseSampler
     if name == "tpe":
         sampler = optuna.samplers.TPESampler(seed=settings.seed)
     elif name == "nsga2":

@@ -151,15 +151,18 @@ class LocalExecutor:
         """("ok", outcome), ("failed", error text) or ("timeout", error text)."""
         if self.proc is None or self.proc.poll() is not None:
             self._start()
-        self.conn.send(task)
+        proc, conn = self.proc, self.conn
+        if proc is None or conn is None:  # _start leaves both set, or raises WorkerStartError
+            raise RuntimeError("the local worker process is not running after its start")
+        conn.send(task)
         limit = task.time_limit_s
-        if not self.conn.poll(limit):
+        if not conn.poll(limit):
             self.close()
             return "timeout", f"exceeded the task time limit of {limit:g} s; the worker was stopped"
         try:
-            status, result = self.conn.recv()
+            status, result = conn.recv()
         except (EOFError, OSError):
-            code = self.proc.wait(5)
+            code = proc.wait(5)
             self.close()
             how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
             return "failed", f"the worker process died during the task ({how}){self._stderr_text()}"
@@ -167,9 +170,9 @@ class LocalExecutor:
 
     def close(self) -> None:
         if self.proc is not None:
-            if self.proc.poll() is None:
+            if self.proc.poll() is None and self.conn is not None:
                 try:
-                    self.conn.send(None)
+                    self.conn.send(None)  # asks the worker to exit
                     self.proc.wait(2)
                 except (OSError, ValueError, subprocess.TimeoutExpired):
                     pass

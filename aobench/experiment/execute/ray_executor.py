@@ -45,12 +45,15 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from aobench.errors import UserError
 from aobench.experiment.execute.task import ReferenceTask, RunTask
 from aobench.experiment.store import ArtifactStore, Entry
 from aobench.timelimit import WORKER_START_TIMEOUT_S as START_TIMEOUT_S
+
+if TYPE_CHECKING:
+    from aobench.experiment.execute.worker import Worker
 
 CONNECT_TIMEOUT_S = 30.0  # joining a cluster: the socket probe and ray.init together
 PROBE_TIMEOUT_S = 5.0
@@ -118,9 +121,11 @@ def connect(ray, address: str | None, where: str) -> bool:
         raise UserError(
             f"the Ray cluster at {address} ({where}) did not accept the connection within {CONNECT_TIMEOUT_S:g} s"
         )
-    if outcome["error"] is not None:
-        exc = outcome["error"]
-        raise UserError(f"cannot join the Ray cluster at {address} ({where}): {type(exc).__name__}: {exc}") from None
+    error = outcome["error"]
+    if error is not None:
+        raise UserError(
+            f"cannot join the Ray cluster at {address} ({where}): {type(error).__name__}: {error}"
+        ) from None
     return True
 
 
@@ -174,9 +179,14 @@ class PrivateStore(ArtifactStore):
         self.sent: dict[tuple[str, str], Entry] = {}
         self.taken: list[tuple[str, str, dict | None, dict]] = []
 
-    def get(self, kind: str, key: str, fresh_after: float | None = None) -> Entry | None:
+    def get(
+        self, kind: str, key: str, fresh_after: float | None = None, decode: bool = True, known: str | None = None
+    ) -> Entry | None:
+        """An entry sent for this task or stored by it (already in memory: ``decode`` and ``known`` have
+        nothing to skip, and the driver chose it under the task's ``fresh_after``), else this node's
+        store's, as :meth:`ArtifactStore.get`."""
         entry = self.sent.get((kind, key))
-        return entry if entry is not None else super().get(kind, key, fresh_after)
+        return entry if entry is not None else super().get(kind, key, fresh_after, decode, known)
 
     def put(self, kind: str, key: str, arrays, metadata: dict) -> Path:
         self.taken.append((kind, key, arrays, metadata))
@@ -204,7 +214,7 @@ class _RayWorker:
         self.scratch = Path(tempfile.mkdtemp(prefix="aobench-ray-"))
         self.store_root = store_root
         self.plugins = plugins
-        self.worker = None
+        self.worker: Worker | None = None  # set by a successful start(), which the driver awaits before run()
         self.private: PrivateStore | None = None
 
     def start(self) -> dict[str, Any]:
@@ -229,12 +239,15 @@ class _RayWorker:
             device = egl_device_for_cuda(0) if gpus else None
             if self.store_root is None:
                 self.private = PrivateStore(self.scratch / "store")
-            store = self.private or ArtifactStore(self.store_root)
-            self.worker = Worker(str(store.root), plugin_paths, store=store, node=self.node, gl_device=device)
+                store: ArtifactStore = self.private
+            else:
+                store = ArtifactStore(self.store_root)
+            worker = Worker(str(store.root), plugin_paths, store=store, node=self.node, gl_device=device)
         except Exception as exc:
             return {"error": f"worker start-up failed on {socket.gethostname()}: {type(exc).__name__}: {exc}"}
+        self.worker = worker
         return {
-            "renderer": self.worker.renderer,
+            "renderer": worker.renderer,
             "host": socket.gethostname(),
             "gpus": [str(g) for g in gpus],
             "egl_device": device,
@@ -256,12 +269,15 @@ class _RayWorker:
                 (folder / name).parent.mkdir(parents=True, exist_ok=True)
                 (folder / name).write_bytes(data)
         task = dataclasses.replace(task, view=dataclasses.replace(task.view, scene_path=str(folder / relative)))
+        worker = self.worker
+        if worker is None:  # the driver hands tasks only to actors whose start() answered without an error
+            raise RuntimeError(f"the Ray worker on {socket.gethostname()} was given a task before it started")
         if self.private is None:
-            return (*run_safely(self.worker, task), [])
+            return (*run_safely(worker, task), [])
         keys = list(sent)
         self.private.sent = dict(zip(keys, ray.get([sent[k] for k in keys]), strict=True))
         self.private.taken = []
-        status, result = run_safely(self.worker, task)
+        status, result = run_safely(worker, task)
         taken, self.private.taken, self.private.sent = self.private.taken, [], {}
         return status, result, taken if status == "ok" else []
 
@@ -525,18 +541,24 @@ class RayExecutor:
         if self.store_root is not None:
             return {}
         hf = task.heightfield
+        wanted: list[tuple[str, str | None]]
         if isinstance(task, RunTask):
+            history = task.history  # a temporal frame's history
             wanted = [
                 ("reference", task.reference_key),
                 ("reference", task.native_reference_key),
                 ("gbuffer", task.gbuffer_key),
                 ("heightfield", hf["key"] if hf else None),
                 ("run", task.key),
-                ("run", task.history and task.history["key"]),  # a temporal frame's history
-                ("gbuffer", task.history and task.history["gbuffer_key"]),
+                ("run", history["key"] if history else None),
+                ("gbuffer", history["gbuffer_key"] if history else None),
             ]
         else:  # a reference task: what the driver has of it and of the height field traced with it
-            wanted = [("reference", task.key), ("gbuffer", hf and hf["gbuffer_key"]), ("heightfield", hf and hf["key"])]
+            wanted = [
+                ("reference", task.key),
+                ("gbuffer", hf["gbuffer_key"] if hf else None),
+                ("heightfield", hf["key"] if hf else None),
+            ]
         out = {}
         for kind, key in wanted:
             if key is None:

@@ -22,7 +22,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from aobench.experiment.execute.task import ReferenceOutcome, ReferenceTask, Run
 from aobench.experiment.store import ArtifactStore
 from aobench.gbuffer import GBuffer
 from aobench.timing import CalibrationKernel, choose_clock, timed_loop, timing_stats
+
+if TYPE_CHECKING:
+    from aobench.methods import Pass
 
 
 class TaskError(Exception):
@@ -188,8 +191,11 @@ class Worker:
         # stored only now that scoring succeeded: a run that cannot be scored is never cached
         if cached is None:
             self.store.put("run", task.key, {"accessibility": accessibility}, meta)
-        if stage is not None and self.store.get("run", task.stage_key, decode=False) is None:
-            self.store.put("run", task.stage_key, {"accessibility": stage[0]}, stage[1])
+        if stage is not None:  # post passes ran: the method's own output is kept under the stage key too
+            if task.stage_key is None:
+                raise TaskError(f"{task.method!r} ran post passes but the task has no key for the method's own output")
+            if self.store.get("run", task.stage_key, decode=False) is None:
+                self.store.put("run", task.stage_key, {"accessibility": stage[0]}, stage[1])
         # The FLIP map beside the score (float32: its mean matches the stored flip to 1e-7), so the
         # report's image grid reads it instead of computing FLIP again (README "Reports", "Speed").
         flip = {"flip": maps["flip"].astype(np.float32)} if "flip" in maps else None
@@ -261,6 +267,10 @@ class Worker:
         if task.view.resolution:
             cam = dataclasses.replace(cam, resolution=tuple(task.view.resolution))
         g = self.gbuffer(task.history, task, scene, cam)
+        if g.view_depth is None:  # a temporal post pass reads view_depth, so the plan's G-buffers have it
+            raise TaskError(
+                "the previous frame's G-buffer has no view_depth channel (the history's reprojection needs it)"
+            )
         return History(previous.arrays["accessibility"], g.view_depth, cam)
 
     def _instance(self, name: str):
@@ -280,7 +290,7 @@ class Worker:
         clock = choose_clock(task.clock, method.backend, self.renderer)
         t_prepare = time.perf_counter()
         p = method.prepare(frame, task.params)
-        stages = []
+        stages: list[Pass] = []
         try:
             for name, params in task.post:
                 frame.source = (stages[-1] if stages else p).texture

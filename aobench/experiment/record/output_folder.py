@@ -4,7 +4,6 @@ the run folders made in it, and how a run in it is stopped (README "Interrupts")
 from __future__ import annotations
 
 import fcntl
-import itertools
 import os
 from contextlib import contextmanager
 from datetime import datetime, timezone
@@ -25,12 +24,14 @@ def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
     from aobench.results.contract import contained
 
     base = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
-    for n in itertools.count(1):
+    n = 1
+    while True:
         run_id = base if n == 1 else f"{base}-{n}"
         run_dir = contained(output, output / experiment / run_id)
         try:
             run_dir.mkdir(parents=True)
         except FileExistsError:
+            n += 1
             continue
         (run_dir / layout.IMAGES).mkdir()
         return run_id, run_dir

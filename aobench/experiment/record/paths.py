@@ -28,7 +28,17 @@ def path_summaries(plan: Plan, rows: list[dict[str, Any]]) -> list[dict[str, Any
         d = job.definition
         group = (row["scene"], job.view.camera.path, row["width"], row["height"], row["method"], row["params"])
         groups.setdefault((*group, d.radius, d.falloff, d.weighting), []).append((job, row))
-    return [_summary(plan, sorted(members, key=lambda m: m[0].view.camera.frame)) for members in groups.values()]
+    return [_summary(plan, sorted(members, key=_frame)) for members in groups.values()]
+
+
+def _frame(member: tuple[MethodJob, dict]) -> int:
+    """A path frame's index, its order in the path."""
+    frame = member[0].view.camera.frame
+    if frame is None:  # the scene loader numbers every camera it makes from a path
+        raise ValueError(
+            f"camera {member[0].view.camera.name!r} of path {member[0].view.camera.path!r} has no frame index"
+        )
+    return frame
 
 
 def _summary(plan: Plan, members: list[tuple[MethodJob, dict]]) -> dict[str, Any]:

@@ -29,9 +29,10 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from aobench.experiment.record.output_folder import (
     DEFAULT_OUTPUT,
@@ -93,6 +94,11 @@ def tree_digest(root: str | Path) -> str:
 
 def _checksum(record: dict) -> str:
     return hashlib.sha256(json.dumps(record, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _writing(data: bytes) -> Callable[[BinaryIO], object]:
+    """What atomic_write calls to write ``data``: bound per file, so a loop's writer keeps its own bytes."""
+    return lambda fh: fh.write(data)
 
 
 def _output(source: Path, raw: bytes, out: str | Path | None) -> Path | None:
@@ -200,7 +206,7 @@ def write_record(plan, fingerprint, manifest, rows, path_rows, copies, reads) ->
     }
     for name, data in files.items():
         if data is not None:
-            atomic_write(f"{stem}.{name}", lambda fh, data=data: fh.write(data))
+            atomic_write(f"{stem}.{name}", _writing(data))
             record["files"][name] = hashlib.sha256(data).hexdigest()
     record = json.loads(json.dumps(record, default=str))  # as it reads back
     record["checksum"] = _checksum(record)
@@ -316,10 +322,10 @@ def _check_inputs(record: dict[str, Any]) -> None:
     for folder, digest in record["trees"]:
         if tree_digest(folder) != digest:
             raise _Refused(f"a file under {folder} changed, appeared or went")
-    now = versions()
-    if now != env["versions"]:
+    installed = versions()
+    if installed != env["versions"]:
         changed = ", ".join(
-            f"{k} {env['versions'].get(k)} -> {v}" for k, v in now.items() if env["versions"].get(k) != v
+            f"{k} {env['versions'].get(k)} -> {v}" for k, v in installed.items() if env["versions"].get(k) != v
         )
         raise _Refused(f"installed versions changed ({changed})")
     if machine() != env["machine"]:
@@ -363,10 +369,10 @@ def _read_entries(record: dict[str, Any], store: ArtifactStore, stem: str):
     copies = []
     for kind, key, suffix, name in record["copies"]:
         entry = entries[(kind, key)]  # every copied entry was read above
-        data = entry.npz if suffix == ".npz" else entry.preview
-        if data is None:
+        copied = entry.npz if suffix == ".npz" else entry.preview
+        if copied is None:
             raise _Refused(f"the store's {kind} entry {key[:12]} has no {suffix}")
-        copies.append((name, data))
+        copies.append((name, copied))
     return files, copies
 
 
@@ -386,9 +392,9 @@ def _write(record, files, copies, output: Path, t_start: float) -> RunResult:
             parent, _, leaf = name.rpartition("/")
             if parent not in folders:
                 folders[parent] = contained(run_dir, run_dir / parent)
-            atomic_write(os.path.join(folders[parent], leaf), lambda fh, data=data: fh.write(data))
+            atomic_write(os.path.join(folders[parent], leaf), _writing(data))
         for name, data in files.items():
-            atomic_write(run_dir / name, lambda fh, data=data: fh.write(data))
+            atomic_write(run_dir / name, _writing(data))
     except (KeyboardInterrupt, Stop):
         status = "interrupted"
     manifest.update(
