@@ -124,8 +124,8 @@ def test_quiet_prints_only_the_results_path(tiny):
 @pytest.mark.parametrize("no_color", [False, True])
 def test_every_console_honours_no_color(monkeypatch, capsys, no_color):
     """FORCE_COLOR makes rich colour a pipe; NO_COLOR (no-color.org) takes the colour away again, from the
-    tables on stdout (cli._console) and from the progress bar on stderr (the runner's) alike."""
-    from aobench.cli import _console
+    tables on stdout (aobench.cli.common.console) and from the progress bar on stderr (the runner's) alike."""
+    from aobench.cli.common import console as _console
     from aobench.experiment.progress import Progress
 
     monkeypatch.setenv("FORCE_COLOR", "1")

@@ -1,0 +1,113 @@
+"""The ``aobench list`` verb: the methods with their parameters and presets, and the shipped scenes.
+
+Only the command line's small modules load with it (``aobench`` builds every verb's parser on every call,
+``--help`` included); what the verb runs loads when it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from aobench.cli.common import console, shipped_scene_files
+from aobench.errors import UserError
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("list", help="list methods with their parameters, and the shipped scenes")
+    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument("--scenes", type=Path, default=None, help="folder of scene files (default: the shipped scenes)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.set_defaults(func=cmd_list)
+    return p
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from aobench import catalog
+    from aobench.methods import discover
+    from aobench.scene import load_scene
+
+    reg = discover(args.plugin_path)
+    scene_dir = args.scenes or catalog.shipped_dir("scenes")
+    scenes = []
+    for f in shipped_scene_files(scene_dir):
+        try:
+            s = load_scene(f)
+            scenes.append(
+                {
+                    "name": s.name,
+                    "file": str(f),
+                    "triangles": s.triangle_count,
+                    "cameras": [c.name for c in s.cameras],
+                    "description": s.description,
+                    "tags": list(s.tags),
+                }
+            )
+        except UserError as exc:
+            scenes.append({"name": f.stem, "file": str(f), "error": str(exc)})
+    methods = [
+        {
+            "name": cls.name,
+            "description": cls.description,
+            "kind": cls.kind,
+            "backend": cls.backend,
+            "channels": list(cls.channels),
+            "estimates": cls.estimates.text() if cls.kind == "method" else "a post pass (runs on a method's output)",
+            "paper": cls.paper,
+            "origin": reg.origins[name],
+            "params": [
+                {
+                    "name": p.name,
+                    "type": p.kind.__name__,
+                    "default": p.describe_default(),
+                    "range": p.describe_range(),
+                    "meaning": p.meaning,
+                }
+                for p in cls.params
+            ],
+            "presets": cls.presets,
+        }
+        for name, cls in sorted(reg.methods.items())
+    ]
+    errors = [{"plugin": e.plugin, "origin": e.origin, "error": e.message} for e in reg.errors]
+    if args.json:
+        print(
+            json.dumps(
+                {"methods": methods, "broken_plugins": errors, "scene_dir": str(scene_dir), "scenes": scenes}, indent=2
+            )
+        )
+        return 0
+    from rich.table import Table
+
+    con = console()
+    for m in methods:
+        t = Table(
+            "parameter",
+            "type",
+            "default",
+            "range",
+            "meaning",
+            title=f"[bold]{m['name']}[/bold] ({m['backend']}; reads {', '.join(m['channels']) or 'nothing'}): "
+            f"{m['description']}\nestimates {m['estimates']}" + (f"; paper: {m['paper']}" if m["paper"] else ""),
+            title_justify="left",
+        )
+        for p in m["params"]:
+            t.add_row(p["name"], p["type"], p["default"], p["range"], p["meaning"])
+        con.print(t)
+        for preset, values in m["presets"].items():  # README "Built-in methods", presets
+            con.print(f"  preset {preset}: " + ", ".join(f"{k} {v}" for k, v in values.items()))
+    if not methods:
+        con.print("no methods found")
+    for e in errors:
+        con.print(f"[red]broken plugin[/red] {e['plugin']} ({e['origin']}): {e['error']}")
+    title = f"scenes (in {scene_dir})" if args.scenes else f"shipped scenes (in {scene_dir}; run them by name)"
+    t = Table("scene", "triangles", "cameras", "description", title=title, title_justify="left")
+    for s in scenes:
+        if "error" in s:
+            t.add_row(s["name"], "-", "-", f"[red]{s['error']}[/red]")
+        else:
+            tags = f" [{', '.join(s['tags'])}]" if s["tags"] else ""
+            t.add_row(s["name"], str(s["triangles"]), ", ".join(s["cameras"]), s["description"] + tags)
+    con.print(t)
+    return 0
