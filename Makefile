@@ -27,6 +27,8 @@ run: setup
 
 lint: setup
 	$(BIN)/ruff check .
+	@# the configuration (files, third-party packages without types) is pyproject.toml's [tool.mypy]
+	$(BIN)/mypy
 
 chromium:
 	@tools/install-chromium.sh

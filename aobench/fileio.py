@@ -12,7 +12,8 @@ import os
 import re
 import secrets
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
@@ -30,15 +31,37 @@ class WriteError(UserError):
 def write_error(exc: BaseException | None, path: str | Path | None = None) -> WriteError | None:
     """The WriteError for ``exc`` when it, or an exception it was raised from or during, is an OS error
     of the environment (a full disk, say); None when it is not. Writers such as zipfile or imageio may
-    wrap the OSError, so the whole chain is searched."""
+    wrap the OSError, so the whole chain is searched, and a file is named wherever the chain names one:
+    ``path``, a WriteError already made (a buffered file that failed to flush fails once more when it is
+    closed, and that second error names no file) or the OSError's own file name."""
     seen = set()
+    unnamed: OSError | None = None
     while exc is not None and id(exc) not in seen:
         seen.add(id(exc))
+        if isinstance(exc, WriteError) and path is None:
+            return exc
         if isinstance(exc, OSError) and exc.errno in _ENVIRONMENT_ERRNOS:
             where = path if path is not None else exc.filename
-            return WriteError(f"cannot write {where or 'a file'}: {exc.strerror or os.strerror(exc.errno)}")
+            if where is not None:
+                return WriteError(f"cannot write {where}: {exc.strerror or os.strerror(exc.errno)}")
+            unnamed = unnamed or exc
         exc = exc.__cause__ or exc.__context__
+    if unnamed is not None:  # a writer that named no file, and no caller that did (writing() names one)
+        return WriteError(f"cannot write a file: {unnamed.strerror or os.strerror(unnamed.errno or 0)}")
     return None
+
+
+@contextmanager
+def writing(path: str | Path) -> Iterator[None]:
+    """An OS error of the environment inside (a full disk) becomes a WriteError naming ``path``: for
+    writes that do not go through atomic_write, whose OSError names no file (a buffered file's flush)."""
+    try:
+        yield
+    except OSError as exc:
+        error = write_error(exc, path)
+        if error is None:
+            raise
+        raise error from None
 
 
 # A new file only (O_EXCL), never through a link, not inherited by child processes
@@ -90,11 +113,47 @@ def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
     return Path(path)
 
 
+STORE_FOLDER = ".store"
+"""The content-addressed store's folder inside an output folder (docs/experiments.md, "The store")."""
+
+
+def check_output_path(
+    value: str | os.PathLike[str], what: str, base: Path | None = None, thing: str = "folder"
+) -> Path:
+    """The check every verb makes of an output path it is given (an option such as ``--out``, or an
+    experiment's ``output:`` key, relative to ``base``) before any work; ``what`` names the option or
+    key, ``thing`` what the path must name (folder or file). Refused, with one message naming both:
+    an empty or blank path (``Path("")`` is the current folder, where a run would then write without
+    being asked to), a NUL byte, and a path inside a store's folder (``.store``) or the store itself:
+    a run there puts a run folder and a second store inside the first, whose entries are written only
+    by the store. The path, joined to ``base``; nothing is created (check_output_dir checks more)."""
+    text = os.fspath(value)
+    if not text.strip():
+        here = " (. is the current folder)" if thing == "folder" else ""
+        raise UserError(f"{what} {text!r} is an empty path: name a {thing}{here}")
+    if "\0" in text:
+        raise UserError(f"{what} {text!r} holds a NUL byte, which no path may hold")
+    path = base / text if base is not None else Path(text)
+    try:
+        resolved = path.resolve()
+    except (OSError, RuntimeError):  # a loop of symbolic links: the folder check names it
+        resolved = path.absolute()
+    for folder in (resolved, *resolved.parents):
+        if folder.name == STORE_FOLDER:
+            inside = "is" if folder == resolved else "lies inside"
+            raise UserError(
+                f"{what} {text} {inside} {folder}, an output folder's store, which holds only its entries: "
+                f"give a {thing} outside it"
+            )
+    return path
+
+
 def check_output_dir(path: str | Path, what: str) -> Path:
     """UserError unless ``path`` is a folder files can be written into, or can be made one: its nearest
-    existing ancestor must be a folder this process can create files in. Nothing is created, so a verb
-    can call this before any work and leave nothing behind when it refuses."""
-    path = Path(path)
+    existing ancestor must be a folder this process can create files in (and check_output_path's
+    checks). Nothing is created, so a verb can call this before any work and leave nothing behind
+    when it refuses. Give the option's text, not a Path made of it, or an empty one goes unseen."""
+    path = check_output_path(path, what)
     existing = path
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
@@ -111,7 +170,7 @@ def check_output_dir(path: str | Path, what: str) -> Path:
 
 def check_output_file(path: str | Path, what: str) -> Path:
     """UserError unless a file can be written at ``path`` (its folder as in check_output_dir)."""
-    path = Path(path)
+    path = check_output_path(path, what, thing="file")
     if path.is_dir():
         raise UserError(f"{what} {path} is a folder, not a file")
     check_output_dir(path.parent, f"{what} {path}: the folder")

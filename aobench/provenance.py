@@ -68,3 +68,19 @@ def load_average() -> float:
         return os.getloadavg()[0]
     except OSError:
         return float("nan")
+
+
+def machine_identity() -> str:
+    """What one running machine has once, whatever addresses and names its containers have: the
+    kernel's boot id (``/proc/sys/kernel/random/boot_id``, random per boot and not namespaced, so
+    every container and Ray node on one kernel reads the same one), else the OS's
+    ``/etc/machine-id``, else the hostname. The Ray executor groups nodes into machines by it
+    (docs/ray.md, "Where tasks run"): two nodes behind two IP addresses on one machine time each other."""
+    for path in ("/proc/sys/kernel/random/boot_id", "/etc/machine-id"):
+        try:
+            text = Path(path).read_text().strip()
+        except OSError:
+            continue
+        if text:
+            return f"{Path(path).name}:{text}"
+    return f"hostname:{platform.node()}"

@@ -10,7 +10,9 @@ worker, `aobench render` and the benchmarks time with.
 
 from __future__ import annotations
 
+import contextlib
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -221,13 +223,17 @@ def timed_loop(
     ``max_repeats`` until the median's interval is within ``rel_ci``."""
     from aobench.provenance import load_average
 
-    warm = [time_passes(ctx, passes, clock) for _ in range(warmup)]
-    load = load_average()
-    calibration_ms = calibration.time_ms() if calibration is not None else float("nan")
-    method_ms: list[float] = []
-    post_ms: list[float] = []
-    if split is not None and 0 < split < len(passes):
-        method_ms = [time_passes(ctx, passes[:split], clock) for _ in range(repeats)]
-        post_ms = [time_passes(ctx, passes[split:], clock) for _ in range(repeats)]
-    times = adaptive_times(lambda: time_passes(ctx, passes, clock), repeats, max_repeats, rel_ci)
+    # the passes are plugin code, whose prints belong on stderr (docs/plugins.md, "What a plugin's
+    # code may not do"); redirected once here, the passes' own guards find it done and swap nothing
+    # inside the timed region (aobench.methods.api.plugin_output)
+    with contextlib.redirect_stdout(sys.stderr):
+        warm = [time_passes(ctx, passes, clock) for _ in range(warmup)]
+        load = load_average()
+        calibration_ms = calibration.time_ms() if calibration is not None else float("nan")
+        method_ms: list[float] = []
+        post_ms: list[float] = []
+        if split is not None and 0 < split < len(passes):
+            method_ms = [time_passes(ctx, passes[:split], clock) for _ in range(repeats)]
+            post_ms = [time_passes(ctx, passes[split:], clock) for _ in range(repeats)]
+        times = adaptive_times(lambda: time_passes(ctx, passes, clock), repeats, max_repeats, rel_ci)
     return LoopTimes(clock, warm, load, calibration_ms, times, method_ms, post_ms)

@@ -111,6 +111,9 @@ def main() -> int:
         print(
             f"one host: local {lo:.2f} s, ray (1-node cluster, --address) {ra:.2f} s, ray / local {ra / lo:.2f}x (target <= 1.1)"
         )
+        # Ray's fixed cost (importing Ray, joining, asking each node its machine, reserving it, starting
+        # its actor): what a one-node cluster adds to the same tasks; docs/ray.md, "What Ray costs"
+        print(f"one host: ray's extra wall time {ra - lo:.2f} s (median of {args.rounds} interleaved pairs)")
     finally:
         one.shutdown()
     started, _ = cold_run(args.experiment, "ray")

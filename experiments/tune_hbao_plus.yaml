@@ -1,10 +1,11 @@
 # yaml-language-server: $schema=../schemas/experiment.schema.json
-# Tuning the HBAO+-style AO for its presets (README "Built-in methods"): `aobench tune tune_hbao_plus --method
-# hbao_plus` searches the direction and step counts (1..16), the NdotV bias, the intensity (0.25..8), the
-# radius clamp and the deinterleaving on tune_hbao's four training views, held out atrium and foliage,
-# budgets 5, 10 and 20 ms (NSGA-II). Objective `rmse`, the experiment's definition: HBAO+ estimates an
-# obscurance with no exact AO definition (no native reference), and its intensity is its own calibration,
-# which the search fits to the reference (`rmse_calibrated` would leave it free, since its remap undoes it).
+# Tuning HBAO+ for its presets (docs/methods.md, "hbao_plus"): `aobench tune tune_hbao_plus --method
+# hbao_plus` searches the direction and step counts (1..16), the SDK's Bias, SmallScaleAO, LargeScaleAO and
+# PowerExponent over their documented ranges, the radius clamp and the deinterleaving on tune_hbao's four
+# training views, held out atrium and foliage, budgets 5, 10 and 20 ms (NSGA-II). Objective `rmse`, the
+# experiment's definition: HBAO+ estimates an obscurance with no exact AO definition (no native reference),
+# and its weights and power exponent are its own calibration, which the search fits to the reference
+# (`rmse_calibrated` would leave the power free, since its remap undoes it).
 name: tune_hbao_plus
 description: HBAO+-style AO tuned against the experiment's reference for 5, 10 and 20 ms presets
 scenes:
@@ -24,7 +25,9 @@ tune:
     directions: {low: 1, high: 16}
     steps: {low: 1, high: 16}
     bias: {}
-    intensity: {low: 0.25, high: 8.0}
+    small_scale_ao: {}
+    large_scale_ao: {}
+    power_exponent: {}
     max_radius_px: {}
     deinterleave: [true, false]
   objective: rmse

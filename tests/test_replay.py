@@ -408,9 +408,9 @@ def test_a_forced_mitsuba_variant_keys_what_mitsuba_computes(cold, monkeypatch):
     }
     monkeypatch.delenv("AOBENCH_MITSUBA_VARIANT", raising=False)
     before = make_plan(spec, out=ROOT / "results" / "unused")
-    monkeypatch.setenv("AOBENCH_MITSUBA_VARIANT", "scalar_rgb")
+    monkeypatch.setenv("AOBENCH_MITSUBA_VARIANT", "llvm_ad_mono")  # a scalar variant is refused when planned
     after = make_plan(spec, out=ROOT / "results" / "unused")
     assert [r.key for r in before.references] != [r.key for r in after.references]
     keys = {job.method: job.key for job in before.runs}, {job.method: job.key for job in after.runs}
     assert keys[0]["hbao"] == keys[1]["hbao"] and keys[0]["pathtraced"] != keys[1]["pathtraced"]
-    assert replay(path) is None and "AOBENCH_MITSUBA_VARIANT is 'scalar_rgb', was None" in status(path)
+    assert replay(path) is None and "AOBENCH_MITSUBA_VARIANT is 'llvm_ad_mono', was None" in status(path)

@@ -114,11 +114,12 @@ def test_a_transform_that_overflows_is_refused(tmp_path, obj, geometry):
 
 
 def test_a_large_but_finite_transform_still_plans_and_loads(tmp_path):
-    """The overflow check does not refuse what float64 holds: 1e10 x 1e290 = 1e300."""
+    """The overflow check does not refuse what float32 holds (the G-buffer and Mitsuba compute in it):
+    1e10 x 1e28 = 1e38; beyond it, tests/test_faults_inputs.py."""
     (tmp_path / "far.obj").write_text("v 0 0 0\nv 1e10 0 0\nv 0 1 0\nf 1 2 3\n")
-    scene = _scene(tmp_path, _floor_and({"shape": "mesh", "path": "far.obj", "transform": {"scale": 1e290}}))
+    scene = _scene(tmp_path, _floor_and({"shape": "mesh", "path": "far.obj", "transform": {"scale": 1e28}}))
     load_scene(scene, geometry=False)
-    assert load_scene(scene).objects[1].bounds[1, 0] == pytest.approx(1e300, rel=1e-12)
+    assert load_scene(scene).objects[1].bounds[1, 0] == pytest.approx(1e38, rel=1e-12)
 
 
 def test_run_dry_run_refuses_a_bad_mesh_with_one_message(tmp_path, capsys):

@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aobench.cli.common import plugin_paths
 from aobench.timelimit import DEFAULT_TIME_LIMIT_S
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("check-method", help="run the plugin contract on a method")
     p.add_argument("name", help="a registered method's name (built-in or from a plugin folder)")
-    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument("--plugin-path", action="append", default=[], help="a plugin folder (repeatable)")
     p.add_argument(
         "--time-limit",
         type=float,
@@ -42,6 +43,7 @@ def cmd_check_method(args: argparse.Namespace) -> int:
     from aobench.timelimit import check_time_limit, run_with_time_limit
 
     limit = check_time_limit(args.time_limit)
+    args.plugin_path = plugin_paths(args.plugin_path)
     discover(args.plugin_path).get(args.name)  # an unknown or broken method is one message, here
     checks = run_with_time_limit(
         _contract_of, (args.name, args.plugin_path, registry.vetting_state()), limit, f"method {args.name!r}"

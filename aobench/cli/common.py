@@ -19,6 +19,14 @@ def scene_file(ref: Path) -> Path:
     return catalog.find("scenes", ref)[0]
 
 
+def plugin_paths(values: list[str]) -> list[Path]:
+    """``--plugin-path`` values as paths (aobench.methods.registry.plugin_paths, imported when a verb
+    loads plugins: a replayed rerun imports neither numpy nor the registry)."""
+    from aobench.methods.registry import plugin_paths as checked
+
+    return checked(values)
+
+
 def console():
     """stdout's console for tables. rich reads NO_COLOR (and FORCE_COLOR, TERM) from the environment
     itself, so nothing here may set ``color_system``, ``no_color`` or ``force_terminal``."""

@@ -9,18 +9,41 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
-from aobench.cli.common import console, shipped_scene_files
+from aobench.cli.common import console, plugin_paths, shipped_scene_files
 from aobench.errors import UserError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("list", help="list methods with their parameters, and the shipped scenes")
-    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
-    p.add_argument("--scenes", type=Path, default=None, help="folder of scene files (default: the shipped scenes)")
+    p.add_argument("--plugin-path", action="append", default=[], help="a plugin folder (repeatable)")
+    p.add_argument("--scenes", default=None, help="folder of scene files (default: the shipped scenes)")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.set_defaults(func=cmd_list)
     return p
+
+
+def scene_folder(value: str) -> Path:
+    """``--scenes``: a folder holding scene files (``*.yaml``), else one message naming the value, as
+    a listing of nothing would look like an empty folder (docs/cli.md, "Errors in input")."""
+    from aobench import catalog
+
+    folder = Path(value)
+    if not value.strip():
+        raise UserError(f"--scenes {value!r} is an empty path: name a folder of scene files (. is the current folder)")
+    if folder.is_dir():
+        if not any(folder.glob("*.yaml")):
+            raise UserError(f"--scenes {value}: the folder holds no scene files (*.yaml)")
+        return folder
+    if folder.exists():
+        hint = f" (`aobench scene {value}` shows a scene file)" if folder.suffix in (".yaml", ".yml") else ""
+        raise UserError(f"--scenes {value} is a file, not a folder of scene files{hint}")
+    if value in catalog.names("scenes"):
+        raise UserError(
+            f"--scenes {value}: no such folder; {value} is a shipped scene (`aobench scene {value}` shows it)"
+        )
+    raise UserError(f"--scenes {value}: no such folder")
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -28,9 +51,9 @@ def cmd_list(args: argparse.Namespace) -> int:
     from aobench.methods import discover
     from aobench.scene import load_scene
 
-    reg = discover(args.plugin_path)
-    scene_dir = args.scenes or catalog.shipped_dir("scenes")
-    scenes = []
+    scene_dir = catalog.shipped_dir("scenes") if args.scenes is None else scene_folder(args.scenes)
+    reg = discover(plugin_paths(args.plugin_path))
+    scenes: list[dict[str, Any]] = []
     for f in shipped_scene_files(scene_dir):
         try:
             s = load_scene(f)
@@ -46,7 +69,7 @@ def cmd_list(args: argparse.Namespace) -> int:
             )
         except UserError as exc:
             scenes.append({"name": f.stem, "file": str(f), "error": str(exc)})
-    methods = [
+    methods: list[dict[str, Any]] = [
         {
             "name": cls.name,
             "description": cls.description,
@@ -103,11 +126,11 @@ def cmd_list(args: argparse.Namespace) -> int:
         con.print(f"[red]broken plugin[/red] {e['plugin']} ({e['origin']}): {e['error']}")
     title = f"scenes (in {scene_dir})" if args.scenes else f"shipped scenes (in {scene_dir}; run them by name)"
     t = Table("scene", "triangles", "cameras", "description", title=title, title_justify="left")
-    for s in scenes:
-        if "error" in s:
-            t.add_row(s["name"], "-", "-", f"[red]{s['error']}[/red]")
+    for row in scenes:
+        if "error" in row:
+            t.add_row(row["name"], "-", "-", f"[red]{row['error']}[/red]")
         else:
-            tags = f" [{', '.join(s['tags'])}]" if s["tags"] else ""
-            t.add_row(s["name"], str(s["triangles"]), ", ".join(s["cameras"]), s["description"] + tags)
+            tags = f" [{', '.join(row['tags'])}]" if row["tags"] else ""
+            t.add_row(row["name"], str(row["triangles"]), ", ".join(row["cameras"]), row["description"] + tags)
     con.print(t)
     return 0

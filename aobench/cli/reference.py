@@ -27,7 +27,7 @@ from aobench.errors import UserError
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("reference", help="path-trace the ground-truth accessibility of a scene (Mitsuba 3)")
-    p.add_argument("scene", type=Path, help="a scene file, or a shipped scene's name")
+    p.add_argument("scene", type=Path, nargs="?", help="a scene file, or a shipped scene's name (not with --compare)")
     p.add_argument("--camera", default=None, help="camera name (default: the first)")
     p.add_argument(
         "--radius", type=float, default=DEFAULT_RADIUS, help=f"AO radius R in scene units (default {DEFAULT_RADIUS:g})"
@@ -66,19 +66,38 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--verify",
         action="store_true",
-        help="also trace a reference with seed + 1 and z-test every hit pixel against it; the verdict goes into the metadata",
+        help="also trace a reference with seed + 1 and test this one against it, per pixel and image-wide; the verdict "
+        "goes into the metadata",
     )
-    p.add_argument("--out", required=True, help="output .npz file")
+    p.add_argument(
+        "--compare",
+        type=Path,
+        nargs=2,
+        metavar=("A.npz", "B.npz"),
+        default=None,
+        help="instead of tracing: test two stored references against each other, as --verify does",
+    )
+    p.add_argument("--out", default=None, help="output .npz file (required unless --compare)")
     p.set_defaults(func=cmd_reference)
     return p
 
 
 def cmd_reference(args: argparse.Namespace) -> int:
     from aobench.definition import AODefinition
-    from aobench.fileio import check_output_file
+    from aobench.fileio import check_output_file, check_output_path
     from aobench.reference import save_reference, trace_reference
     from aobench.scene import load_scene
 
+    if args.compare is not None:
+        from aobench.reference.verify import compare_reference_files, verdict_text
+
+        if args.scene is not None or args.out is not None or args.verify:
+            raise UserError("--compare takes two reference files, and no scene, --out or --verify")
+        compared = compare_reference_files(*args.compare)
+        print(f"compare: {args.compare[0]} against {args.compare[1]}: {verdict_text(compared)}")
+        return 0
+    if args.scene is None or args.out is None:
+        raise UserError("reference needs a scene and --out (or --compare A.npz B.npz)")
     try:
         definition = AODefinition(radius=args.radius, falloff=args.falloff, weighting=args.weighting)
     except ValueError as exc:
@@ -87,7 +106,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
         raise UserError(f"--target-stderr must be > 0, got {args.target_stderr}")
     if args.max_spp < 1:
         raise UserError(f"--max-spp must be >= 1, got {args.max_spp}")
-    out = Path(args.out)
+    out = check_output_path(args.out, "--out", thing="file")  # before its suffix: an empty one is no "."
     if out.suffix != ".npz":
         raise UserError(f"--out must name a .npz file, got {out}")
     check_output_file(out, "--out")
@@ -148,10 +167,7 @@ def cmd_reference(args: argparse.Namespace) -> int:
         f"{result.rays / 1e6:.1f} M rays in {result.time_s:.2f} s ({rate:.1f} M rays/s, {result.variant}) -> {out}"
     )
     if verdict is not None:
-        print(
-            f"verify: seed {args.seed + 1} against seed {args.seed}: {100 * verdict['accepted_fraction']:.2f}% of "
-            f"{verdict['pixels']} hit pixels accept (alpha {verdict['alpha']:g}, Sidak: |z| <= "
-            f"{verdict.get('z_critical', float('nan')):.2f}; {100 * verdict['min_accepted_fraction']:.2f}% needed): "
-            + ("passed" if verdict["passed"] else "FAILED")
-        )
+        from aobench.reference.verify import verdict_text
+
+        print(f"verify: seed {args.seed} against seed {args.seed + 1}: {verdict_text(verdict)}")
     return 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from aobench.cli.common import scene_file
+from aobench.cli.common import plugin_paths, scene_file
 from aobench.definition import DEFAULT_FALLOFF, DEFAULT_RADIUS, DEFAULT_WEIGHTING, FALLOFFS, WEIGHTINGS
 from aobench.errors import UserError
 from aobench.timelimit import DEFAULT_TIME_LIMIT_S
@@ -52,7 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--weighting", default=DEFAULT_WEIGHTING, help=f"one of {', '.join(WEIGHTINGS)} (default {DEFAULT_WEIGHTING})"
     )
-    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument("--plugin-path", action="append", default=[], help="a plugin folder (repeatable)")
     p.add_argument(
         "--out", required=True, help="output .npz (arrays and metadata) or .png (8-bit grey, alpha 0 on background)"
     )
@@ -142,7 +142,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     import dataclasses
 
     from aobench.definition import AODefinition
-    from aobench.fileio import check_output_file
+    from aobench.fileio import check_output_file, check_output_path
     from aobench.gbuffer.raster import warn_if_empty
     from aobench.methods import discover, registry
     from aobench.output import write_accessibility
@@ -150,7 +150,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from aobench.scene.camera import MAX_RESOLUTION
     from aobench.timelimit import check_time_limit, run_with_time_limit
 
-    out = Path(args.out)
+    out = check_output_path(args.out, "--out", thing="file")  # before its suffix: an empty one is no "."
     if out.suffix not in (".npz", ".png"):
         raise UserError(f"--out must name a .npz or .png file, got {out}")
     if args.repeats < 1:
@@ -168,6 +168,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         definition = AODefinition(radius=args.radius, falloff=args.falloff, weighting=args.weighting)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    args.plugin_path = plugin_paths(args.plugin_path)
     cls = discover(args.plugin_path).get(args.method)
     params = cls.resolve(_parse_params(args.param), definition)
     scene = load_scene(scene_file(args.scene))

@@ -18,9 +18,7 @@ from aobench.cli.common import console
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("run", help="run an experiment file: plan, render what is not cached, score, tabulate")
     p.add_argument("experiment", type=Path, help="an experiment file, or a shipped experiment's name")
-    p.add_argument(
-        "--out", type=Path, default=None, help="output folder (default: the file's output key; ./results for a name)"
-    )
+    p.add_argument("--out", default=None, help="output folder (default: the file's output key; ./results for a name)")
     p.add_argument("--force", action="store_true", help="recompute everything, ignoring the cache")
     p.add_argument("--dry-run", action="store_true", help="print the plan and what is cached; render nothing")
     p.add_argument("--executor", default=None, choices=("local", "ray"), help="override the file's executor")
@@ -46,6 +44,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from aobench.experiment import run
     from aobench.results import layout
 
+    if args.out is not None:  # before anything, a replay included (docs/cli.md, "Errors in input")
+        from aobench.fileio import check_output_dir
+
+        args.out = check_output_dir(args.out, "--out")
     experiment, named = catalog.find("experiments", args.experiment)
     # a shipped experiment run by name writes under the current folder, never inside the installed package
     out = Path("results") if named and args.out is None else args.out
@@ -63,16 +65,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     if args.dry_run:
         return 0
+    run_dir = result.run_dir
+    assert run_dir is not None, "only a dry run has no run folder"
     if not args.no_report:  # the report sits above the run: asked for here, never by the runner
         from aobench.report.cli import report_after_run
 
-        report_after_run(result.run_dir, progress)
+        report_after_run(run_dir, progress)
     if not args.quiet:
         print_summary(result.table)
         if result.replayed:  # README "A cached rerun is replayed"
             print(f"replayed: all {result.rows} rows from the store, nothing planned or run (--force recomputes)")
-    print(f"results: {result.run_dir / layout.RESULTS}")
-    report = result.run_dir / layout.REPORT_HTML  # written above (aobench.report.report_run)
+    print(f"results: {run_dir / layout.RESULTS}")
+    report = run_dir / layout.REPORT_HTML  # written above (aobench.report.report_run)
     if not args.no_report and not args.quiet and report.is_file():
         print(f"report: {report}")
     if result.failures:

@@ -24,7 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--budget-ms", type=float, nargs="+", default=None, metavar="B", help="time budgets (override tune.budgets_ms)"
     )
     p.add_argument("--trials", type=int, default=None, help="how many trials (override tune.trials)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default <output>/<experiment>/tune-<method>)")
+    p.add_argument("--out", default=None, help="output folder (default <output>/<experiment>/tune-<method>)")
     p.add_argument("-q", "--quiet", action="store_true", help="stdout holds only the output folder's path")
     p.set_defaults(func=cmd_tune)
     return p
@@ -35,6 +35,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from aobench.report.tuning import report_tuning
     from aobench.tune import run_study
 
+    if args.out is not None:  # the study checks its folder too, but only once it is planned
+        from aobench.fileio import check_output_dir
+
+        args.out = check_output_dir(args.out, "--out")
     experiment, named = catalog.find("experiments", args.experiment)
     # a shipped experiment tuned by name keeps its store and results under ./results, as `aobench run NAME`
     output = Path("results") if named else None

@@ -30,6 +30,7 @@ def run(
     progress: bool | None = None,
     executor: str | None = None,
     address: str | None = None,
+    quiet: bool = False,
 ) -> RunResult:
     """Run an experiment (a YAML path or a dict in the same format); the results table and the run folder.
 
@@ -40,7 +41,8 @@ def run(
     (G-buffers, references, method runs and scores) and, like ``dry_run`` (print the plan, render
     nothing), always plans. Raises RunInterrupted on SIGINT/SIGTERM. ``progress``: a progress bar on
     stderr; None (the default) shows it only when stderr is a terminal, so a script's or a pipe's log
-    holds no bar. ``executor`` (local or ray) overrides the file's; ``address``: a Ray cluster to join.
+    holds no bar. ``executor`` (local or ray) overrides the file's; ``address``: a Ray cluster to join;
+    ``quiet``: Ray's own log lines below ERROR stay off stderr (docs/ray.md, "Which cluster").
     """
     if progress is None:
         progress = sys.stderr.isatty()
@@ -59,7 +61,7 @@ def run(
     from aobench.experiment.runner import plan_and_run
 
     return plan_and_run(source, out, force=force, dry_run=dry_run, progress=progress, executor=executor,
-                        address=address)  # fmt: skip
+                        address=address, quiet=quiet)  # fmt: skip
 
 
 def __getattr__(name: str):

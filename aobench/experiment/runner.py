@@ -26,11 +26,11 @@ from aobench.experiment.record.images import RunImages
 from aobench.experiment.record.manifest import manifest_end, manifest_start
 from aobench.experiment.record.output_folder import (
     RunInterrupted,
+    RunSignals,
     Stop,
     new_run_folder,
     output_lock,
     run_identity,
-    stop_on_sigterm,
 )
 from aobench.experiment.record.result import RunResult
 from aobench.experiment.record.rows import method_row
@@ -124,10 +124,12 @@ def plan_and_run(
     progress: bool | None = None,
     executor: str | None = None,
     address: str | None = None,
+    quiet: bool = False,
 ) -> RunResult:
     """:func:`aobench.experiment.run` without its replay: plan ``source`` and execute it into a new run
     folder (the options are that function's), leaving the replay record of a complete run from a file
-    (aobench/experiment/record/replay.py)."""
+    (aobench/experiment/record/replay.py). ``quiet``: the Ray executor keeps Ray's own log lines below
+    ERROR off stderr (docs/ray.md, "Which cluster")."""
     plan = make_plan(source, out)
     if dry_run:
         print_plan(plan)
@@ -143,8 +145,8 @@ def plan_and_run(
     fingerprint = (
         None if isinstance(source, dict) else replay.fingerprint(plan, replay.replay_invocation(source, out, executor))
     )
-    with output_lock(plan.output), stop_on_sigterm():
-        return _run(plan, force, progress, executor, address, fingerprint)
+    with output_lock(plan.output):
+        return _run(plan, force, progress, executor, address, fingerprint, quiet)
 
 
 class Execution:
@@ -231,30 +233,65 @@ def execute(
     return done
 
 
-def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address: str | None, fingerprint) -> RunResult:
+def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address: str | None, fingerprint,
+         quiet: bool = False) -> RunResult:  # fmt: skip
     """Execute ``plan`` into a new run folder; ``fingerprint``: what the plan's replay record checks
-    (aobench/experiment/record/replay.py), None for a plan that is not replayed."""
+    (aobench/experiment/record/replay.py), None for a plan that is not replayed. SIGINT and SIGTERM stop
+    the tasks, never the making or finishing of the folder (RunSignals). The Ray executor joins its
+    cluster first: a run that never started (no cluster answers, no node can be reserved) leaves no
+    run folder (docs/ray.md, "Which cluster")."""
+    executor_name = executor or plan.spec.executor
+    pool = None
+    if executor_name == "ray":
+        try:
+            pool = _make_pool(plan, executor_name, address, quiet)
+        except KeyboardInterrupt:
+            raise RunInterrupted("interrupted while joining the Ray cluster; no run folder was made") from None
+    try:
+        with RunSignals().installed() as signals:
+            run_dir, rows, manifest, status = _run_folder(plan, force, progress, executor_name, address, signals, pool)
+    finally:
+        if pool is not None:  # closed by _run_folder, unless it failed before its tasks
+            pool.close()
+        late = bool(signals.noted)  # a signal while the folder was finished
+    if status == "interrupted":
+        raise RunInterrupted(f"interrupted: {len(rows)} of {len(plan.runs)} rows finished and are kept in {run_dir}")
+    if late:  # nothing was lost, but the caller asked to stop: no replay record, and exit as interrupted
+        raise RunInterrupted(f"interrupted after the run completed: its {len(rows)} rows are kept in {run_dir}")
+    if status == "complete" and manifest["failures"] == 0 and executor_name == "local" and fingerprint is not None:
+        _record_replay(plan, fingerprint)
+    return RunResult(run_dir, len(rows), manifest["failures"])
+
+
+def _make_pool(plan: Plan, executor_name: str, address: str | None, quiet: bool = False) -> Executor:
+    from aobench.experiment.execute.executor import make_executor  # a cached rerun starts no worker
+
+    return make_executor(executor_name, str(plan.store.root), [str(p) for p in plan.plugin_paths], address,
+                         plan.spec.timing.shared_host, quiet=quiet)  # fmt: skip
+
+
+def _run_folder(plan: Plan, force: bool, progress: bool, executor_name: str, address: str | None,
+                signals: RunSignals, pool: Executor | None = None) -> tuple[Path, list[dict], dict[str, Any], str]:  # fmt: skip
+    """The run folder of ``plan``, made, filled and finished, with its rows, manifest and status
+    (complete, failed or interrupted); raises a failed run's UserError once the folder is finished.
+    ``signals`` is held while the folder is made and finished, and released while tasks execute."""
     run_id, run_dir = new_run_folder(plan.output, plan.name)
     fresh_after = time.time() if force else None
-    executor_name = executor or plan.spec.executor
     manifest = manifest_start(plan, executor_name, force)
     manifest.update(run_identity(run_id))
     write_manifest(run_dir, manifest)
     log = RowLog(run_dir)
     done = Execution()  # filled as tasks finish, so an interrupted run keeps what finished
     rows, reference_errors = done.rows, done.reference_errors
-    store = plan.store
     t_start = time.perf_counter()
     bar = _Progress(len(plan.references) + len(plan.runs), enabled=progress)
     order = {job.key: i for i, job in enumerate(plan.runs)}
 
-    pool: Executor | None = None
     status, fault = "complete", None
     try:
-        from aobench.experiment.execute.executor import make_executor  # a cached rerun starts no worker
-
-        pool = make_executor(executor_name, str(store.root), [str(p) for p in plan.plugin_paths], address,
-                             plan.spec.timing.shared_host)  # fmt: skip
+        signals.release()  # a signal noted while the folder was made stops the run here
+        if pool is None:  # the Ray executor's is made before the folder (_run)
+            pool = _make_pool(plan, executor_name, address)
         if getattr(pool, "cluster", None) is not None:  # the Ray cluster's nodes (README, "Ray")
             manifest["cluster"] = pool.cluster
             write_manifest(run_dir, manifest)
@@ -265,6 +302,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
     except UserError as exc:  # the worker cannot start, the disk is full: keep what finished, say why
         status, fault = "failed", exc
     finally:
+        signals.hold()  # a signal from here on is noted: the folder is finished whole
         if pool is not None:
             pool.close()
         bar.close()
@@ -281,11 +319,7 @@ def _run(plan: Plan, force: bool, progress: bool, executor: str | None, address:
     write_manifest(run_dir, manifest)
     if fault is not None:
         raise fault
-    if status == "interrupted":
-        raise RunInterrupted(f"interrupted: {len(rows)} of {len(plan.runs)} rows finished and are kept in {run_dir}")
-    if status == "complete" and manifest["failures"] == 0 and executor_name == "local" and fingerprint is not None:
-        _record_replay(plan, fingerprint)
-    return RunResult(run_dir, len(rows), manifest["failures"])
+    return run_dir, rows, manifest, status
 
 
 class _NoPool:

@@ -36,12 +36,22 @@ test, which costs about 20% of the G-buffer's draw time at 1024 x 768 on llvmpip
 ratios (the shipped scenes have at most 1.2e3) keep the projective depth."""
 
 
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a``: a write through it raises numpy's ValueError, while ``a`` itself
+    stays writable for whoever owns it (the store's decoded arrays, a test's copy)."""
+    view = np.asarray(a).view()
+    view.setflags(write=False)
+    return view
+
+
 @dataclass(frozen=True, eq=False)
 class GBuffer:
     """Per-pixel surface data of one scene seen by one camera, rows top-first.
 
     ``view_depth`` is H x W float32, ``view_normal`` H x W x 3 float32 (unit, facing the
-    camera); both are NaN on background pixels and None when not asked for.
+    camera); both are NaN on background pixels and None when not asked for. The arrays are
+    read-only views: every method of a view reads the same G-buffer, so one that wrote into it would
+    change what the others and the scoring see (docs/plugins.md, "Inputs are read-only").
     """
 
     camera: Camera
@@ -49,6 +59,12 @@ class GBuffer:
     view_depth: np.ndarray | None = None
     view_normal: np.ndarray | None = None
     time_ms: float = float("nan")
+
+    def __post_init__(self) -> None:
+        for name in ("mask", *CHANNELS):
+            a = getattr(self, name)
+            if a is not None:
+                object.__setattr__(self, name, read_only(a))
 
     @property
     def channels(self) -> tuple[str, ...]:

@@ -11,10 +11,14 @@ upload) and returns a :class:`Pass`; ``Pass.execute`` is the work a benchmark ti
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import inspect
+import sys
+import traceback
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -22,6 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from aobench.definition import FALLOFFS, WEIGHTINGS, AODefinition, Falloff, Weighting
+from aobench.errors import MethodError
 from aobench.gbuffer import CHANNELS, GBuffer
 from aobench.methods.params import (
     DeclarationError,
@@ -86,6 +91,90 @@ def gl_texture_data(channel: np.ndarray | None) -> np.ndarray:
     return np.where(np.isfinite(a), a, np.float32(0.0))
 
 
+# ---------------------------------------------------------------- what plugin code may not do
+#
+# A plugin's code runs in aobench's processes: at import, in its class's constructor, in prepare and
+# in its pass. Two things it does there would change what others see (docs/plugins.md, "What a
+# plugin's code may not do"): printing, which lands in the stdout that holds only results (`run -q`'s
+# line, `list --json`'s document), and writing into the G-buffer, which every method of a view and
+# the scoring read. So every call into plugin code runs with sys.stdout pointed at sys.stderr
+# (plugin_output), and the G-buffer's arrays are read-only views (aobench.gbuffer.GBuffer), whose
+# numpy ValueError becomes a MethodError naming the method (_guarded).
+
+PLUGIN_HOOKS = {"method": ("__init__", "prepare"), "pass": ("__init__", "execute", "finish", "read", "release")}
+"""The functions of a Method or Pass subclass that run under :func:`plugin_output` and the
+read-only check, wherever they are called from (the worker, `aobench render`, the contract)."""
+
+
+def plugin_output() -> contextlib.AbstractContextManager:
+    """Around a call into plugin code: what it prints through ``sys.stdout`` goes to stderr.
+
+    Python-level (contextlib.redirect_stdout): a plugin is Python, and its ``print`` and
+    ``sys.stdout.write`` are what reach stdout. A write to file descriptor 1 itself (``os.write(1,
+    ...)``, a C library's printf) is not caught in the command line's own process; the experiment's
+    worker, a process of its own, points descriptor 1 at stderr for its whole life
+    (aobench/experiment/execute/worker.py, main)."""
+    if sys.stdout is sys.stderr:  # already redirected (an enclosing call, the worker): nothing to swap
+        return contextlib.nullcontext()
+    return contextlib.redirect_stdout(sys.stderr)
+
+
+def _is_read_only_write(exc: ValueError) -> bool:
+    # numpy's messages: "assignment destination is read-only" (a[...] = x, np.copyto, fill), "output
+    # array is read-only" (a *= x, out=a), "sort array is read-only" (a.sort())
+    return str(exc).endswith("is read-only")
+
+
+def read_only_error(method: str, exc: ValueError) -> MethodError:
+    """The error of a method that wrote into a read-only array, naming it and where it wrote (the
+    innermost line outside numpy: a write through np.put or np.place fails inside numpy's own code)."""
+    numpy_dir = str(Path(np.__file__).parent)
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if not f.filename.startswith(numpy_dir)]
+    where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+    return MethodError(
+        f"method {method!r} wrote into a read-only array{where} ({exc}): its G-buffer input "
+        "(frame.gbuffer, frame.history) is read-only, as is an array np.frombuffer returns; copy an "
+        'array (np.array(a)) before changing it (docs/plugins.md, "Inputs are read-only")'
+    )
+
+
+def _guarded(fn: Callable, label: Callable[[Any], str | None]) -> Callable:
+    """``fn`` (a hook of PLUGIN_HOOKS) under plugin_output, a write into a read-only array raised as
+    read_only_error naming ``label(self)`` (left as it is while the method is not known yet: a
+    pass's constructor runs inside its method's prepare, whose guard names the method)."""
+    if getattr(fn, "_aobench_guarded", False):
+        return fn
+
+    @functools.wraps(fn)
+    def call(self, *args, **kwargs):
+        with plugin_output():
+            try:
+                return fn(self, *args, **kwargs)
+            except ValueError as exc:
+                name = label(self)
+                if name is None or not _is_read_only_write(exc):
+                    raise
+                raise read_only_error(name, exc) from exc
+
+    call._aobench_guarded = True  # type: ignore[attr-defined]
+    return call
+
+
+def _method_name(obj: Any) -> str:
+    return getattr(type(obj), "name", type(obj).__name__)
+
+
+def _pass_method_name(obj: Any) -> str | None:
+    return getattr(obj, "_aobench_method", None)
+
+
+def _guard_hooks(cls: type, hooks: tuple[str, ...], label: Callable[[Any], str | None]) -> None:
+    for hook in hooks:
+        fn = cls.__dict__.get(hook)
+        if inspect.isfunction(fn):
+            setattr(cls, hook, _guarded(fn, label))
+
+
 @dataclass(eq=False)
 class Frame:
     """Everything a method may read for one scene, camera and AO definition.
@@ -130,7 +219,14 @@ class Frame:
 
 
 class Pass(ABC):
-    """One prepared render of a method with fixed parameters."""
+    """One prepared render of a method with fixed parameters.
+
+    A subclass's hooks (PLUGIN_HOOKS) run under plugin_output, and a write into a read-only array in
+    them is an error naming the method whose prepare returned the pass."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        _guard_hooks(cls, PLUGIN_HOOKS["pass"], _pass_method_name)
 
     @abstractmethod
     def execute(self) -> None:
@@ -164,6 +260,15 @@ class Method(ABC):
     paper: ClassVar[str] = ""  # the publication the method implements, as a citation
     # named parameter sets ("low", "medium", "high": three time budgets), used as `params: {preset: ...}`
     presets: ClassVar[dict[str, dict[str, Any]]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A subclass's constructor and prepare run under plugin_output; a write into a read-only
+        array there is an error naming the method; the pass prepare returns is told the method's name."""
+        super().__init_subclass__(**kwargs)
+        _guard_hooks(cls, PLUGIN_HOOKS["method"], _method_name)
+        prepare = cls.__dict__.get("prepare")
+        if inspect.isfunction(prepare) and not getattr(prepare, "__isabstractmethod__", False):
+            cls.prepare = _labelling(prepare)  # type: ignore[method-assign]
 
     @abstractmethod
     def prepare(self, frame: Frame, params: Mapping[str, Any]) -> Pass:
@@ -215,6 +320,24 @@ class Method(ABC):
             name = str(p.relative_to(folder)) if p.is_relative_to(folder) else f"shared/{p.name}"
             h.update(name.encode() + b"\0" + p.read_bytes() + b"\0")
         return h.hexdigest()
+
+
+def _labelling(prepare: Callable) -> Callable:
+    """``prepare`` that tells the pass it returns which method it belongs to (for _pass_method_name)."""
+    if getattr(prepare, "_aobench_labelling", False):
+        return prepare
+
+    @functools.wraps(prepare)
+    def call(self, frame, params):
+        p = prepare(self, frame, params)
+        if getattr(p, "_aobench_method", None) is None:
+            with contextlib.suppress(AttributeError, TypeError):  # a pass with __slots__ stays unnamed
+                p._aobench_method = _method_name(self)
+        return p
+
+    call._aobench_guarded = True  # type: ignore[attr-defined]
+    call._aobench_labelling = True  # type: ignore[attr-defined]
+    return call
 
 
 def check_declaration(cls: type) -> None:

@@ -10,6 +10,9 @@ External plugins (folders and entry points) run their code when imported, so eac
 in a short-lived child interpreter under a time limit (PLUGIN_IMPORT_TIMEOUT_S): one that exits
 (sys.exit, os._exit, a crash) or hangs while being imported is reported as broken and never imported
 here; the others are then imported in this process. Built-ins are trusted and imported directly.
+
+Whatever a plugin prints while being imported goes to stderr (aobench.methods.api.plugin_output), in
+the vetting child too, where its output never reaches the pipe the child's verdict comes back on.
 """
 
 from __future__ import annotations
@@ -29,10 +32,20 @@ from importlib import metadata
 from pathlib import Path
 
 from aobench.errors import UserError
-from aobench.methods.api import Method, check_declaration
+from aobench.methods.api import Method, check_declaration, plugin_output
 
 ENTRY_POINT_GROUP = "aobench.methods"
 PLUGIN_PATH_ENV = "AOBENCH_PLUGIN_PATH"
+
+
+def plugin_paths(values: list[str]) -> list[Path]:
+    """``--plugin-path`` values as paths, each refused when empty or blank: ``Path("")`` is the current
+    folder, whose every package would be loaded as a plugin (docs/cli.md, "Errors in input")."""
+    for value in values:
+        if not value.strip():
+            raise UserError(f"--plugin-path {value!r} is an empty path: name a plugin folder (. is the current folder)")
+    return [Path(value) for value in values]
+
 
 # module name -> method classes registered while it was imported (kept across discoveries,
 # since a module is imported once per process)
@@ -98,20 +111,29 @@ PROBE_START_TIMEOUT_S = 120.0
 """How long the vetting child may take to start and import aobench (several start at once)."""
 
 _MARK = "aobench-plugin-probe:"
+# The verdict goes back on a copy of the child's stdout; descriptor 1 itself is pointed at stderr
+# (discarded) first, so what the plugin writes to stdout (print, os.write(1, ...), a C library's
+# printf) cannot pass for a verdict: one that printed "ok" and then called os._exit was imported.
 _PROBE = f"""
 import os, sys
+verdict = os.fdopen(os.dup(1), "w")
+os.dup2(2, 1)
+sys.stdout = sys.stderr
 from pathlib import Path
 from aobench.methods import registry
+def say(line):
+    verdict.write("{_MARK} " + line + "\\n")
+    verdict.flush()
 kind, arg = sys.argv[1], sys.argv[2]
-print("{_MARK} ready", flush=True)
+say("ready")
 try:
     registry._import_folder(Path(arg)) if kind == "folder" else registry._load_entry_point(arg)
 except SystemExit as exc:
-    print("{_MARK} exit", repr(exc.code), flush=True)
+    say("exit " + repr(exc.code))
 except BaseException:
-    print("{_MARK} raised", flush=True)  # imported here too, the exception is reported the usual way
+    say("raised")  # imported here too, the exception is reported the usual way
 else:
-    print("{_MARK} ok", flush=True)
+    say("ok")
 os._exit(0)  # no atexit handler of the plugin's runs
 """
 
@@ -244,7 +266,8 @@ def _import_folder(folder: Path) -> str:
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         try:
-            spec.loader.exec_module(module)
+            with plugin_output():
+                spec.loader.exec_module(module)
         except BaseException:
             del sys.modules[name]
             raise
@@ -286,7 +309,8 @@ def _builtin(reg: Registry) -> None:
     for folder in _package_subfolders(Path(aobench_methods.__file__).parent):
         module = f"aobench_methods.{folder.name}"
         try:
-            importlib.import_module(module)
+            with plugin_output():
+                importlib.import_module(module)
         except Exception as exc:
             reg.errors.append(PluginError(folder.name, f"built-in {folder}", _error_text(exc)))
             continue
@@ -294,7 +318,9 @@ def _builtin(reg: Registry) -> None:
 
 
 def _load_entry_point(name: str):
-    return next(ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name).load()
+    ep = next(ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == name)
+    with plugin_output():
+        return ep.load()
 
 
 def _entry_points(reg: Registry) -> None:
@@ -307,7 +333,8 @@ def _entry_points(reg: Registry) -> None:
             reg.errors.append(PluginError(ep.name, origin, refused))
             continue
         try:
-            obj = ep.load()
+            with plugin_output():
+                obj = ep.load()
             if isinstance(obj, type):
                 register_method(obj)
                 reg.add(obj, origin)

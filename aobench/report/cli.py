@@ -35,7 +35,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--out",
-        type=Path,
         default=None,
         help="output folder (default: the run folder; for a comparison RUN_DIR/compare-<experiment>__<run-id of B>)",
     )
@@ -85,8 +84,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     from aobench.report.figures import parse_formats
 
     formats = parse_formats(args.formats) if args.formats is not None else ()
-    if args.out is not None or args.run_dir.is_dir():
-        check_output_dir(args.out if args.out is not None else args.run_dir, "--out" if args.out else "run folder")
+    if args.out is not None:  # the option's text: an empty one is refused (docs/cli.md, "Errors in input")
+        args.out = check_output_dir(args.out, "--out")
+    elif args.run_dir.is_dir():
+        check_output_dir(args.run_dir, "run folder")
     if args.run_dir_b is None:
         if args.allow_mixed_devices:
             raise UserError("--allow-mixed-devices needs two run folders to compare")
@@ -99,6 +100,10 @@ def cmd_report(args: argparse.Namespace) -> int:
         files = write_comparison(
             args.run_dir, args.run_dir_b, args.out, allow_mixed_devices=args.allow_mixed_devices, formats=formats
         )
+    for line in files.left_out:
+        # Still exit 0: the report of every part of the run folder that could be read is written, and
+        # says what it left out (docs/reports.md, "Damaged run folders").
+        print(f"aobench: warning: damaged file, left out of the report: {line}", file=sys.stderr)
     if files.missing:
         # Still exit 0: the report of what the run has is written, and lists what it lacks.
         print(

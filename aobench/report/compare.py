@@ -24,7 +24,7 @@ from aobench.report.build import Files, slug
 from aobench.report.figures import DEFAULT_FORMATS
 from aobench.report.load import RunFolder, View, load_run, machine_text
 from aobench.report.plots import time_error_figure
-from aobench.report.run_report import definition_blocks
+from aobench.report.run_report import LEFT_OUT, definition_blocks
 from aobench.report.tables import Column, Table, format_value, signed
 
 
@@ -83,6 +83,7 @@ def write_comparison(
     missing = [f"A: {m}" for m in a.missing] + [f"B: {m}" for m in b.missing]
     files = Files(Path(out) if out is not None else default_out(a, b), missing=missing, formats=tuple(formats))
     blocks = comparison_blocks(a, b, diffs, files)
+    files.left_out = [f"A: {line}" for line in a.left_out] + [f"B: {line}" for line in b.left_out]
     files.write_documents(blocks, f"aobench comparison: {a.label} vs {b.label}")
     return files
 
@@ -102,6 +103,8 @@ def comparison_blocks(a: RunFolder, b: RunFolder, diffs: list[str], files: Files
         )
         if run.missing:
             blocks.append(doc.Warning_(f"Run {tag} is incomplete. Missing:", run.missing))
+        if run.damaged:
+            blocks.append(doc.Warning_(f"Run {tag}: {LEFT_OUT}", run.left_out))
     if diffs:
         blocks.append(
             doc.Warning_(

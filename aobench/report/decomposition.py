@@ -42,8 +42,16 @@ def method_picks(run: RunFolder, view: View) -> list[dict]:
         if means.empty:
             continue
         params = means["rmse"].idxmin()
-        picks.append({"method": method, "params": params, **{c: float(means.loc[params, c]) for c in COLUMNS}})
+        picks.append({"method": method, "params": params, **{c: _number(means.loc[params, c]) for c in COLUMNS}})
     return picks
+
+
+def _number(value) -> float:
+    """A mean as a float; NaN for pandas' missing value (a row without that score: NA in an Int64 column)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def _without_seed(params: str) -> str:
@@ -62,7 +70,10 @@ def _without_seed(params: str) -> str:
 def representation_image(run: RunFolder, view: View) -> np.ndarray | None:
     """|height-field reference - path-traced reference| on the pixels both hit (NaN elsewhere);
     None when either file is missing."""
-    hf, ref = load_reference(run.heightfield_file(view)), load_reference(run.reference_file(view))
+    lost = f"the representation image of {view.title} in the error decomposition"
+    hf_file, ref_file = run.heightfield_file(view), run.reference_file(view)
+    hf = load_reference(hf_file, run.on_damage(hf_file, lost))
+    ref = load_reference(ref_file, run.on_damage(ref_file, lost))
     if hf is None or ref is None or hf["accessibility"].shape != ref["accessibility"].shape:
         return None
     both = np.asarray(hf["mask"], bool) & np.asarray(ref["mask"], bool)
@@ -100,7 +111,8 @@ def decomposition_blocks(run: RunFolder, files: Files) -> list:
     t.hidden = {"params"}
     for view, picks in views:
         for p in picks:
-            t.add({"view": view.title, **p}, {"repr_pixels": format_value(int(p["repr_pixels"]))})
+            pixels = p["repr_pixels"]
+            t.add({"view": view.title, **p}, {"repr_pixels": format_value(int(pixels)) if math.isfinite(pixels) else "-"})
     images = [representation_image(run, v) for v, _ in views]
     name = "decomposition"
     figure = files.later(

@@ -49,24 +49,79 @@ class Cell:
     flip: np.ndarray | None = None  # the worker's FLIP map of this run (results.flip_map_file), if stored
 
 
-def load_accessibility(path: Path, array: str = "accessibility") -> np.ndarray | None:
-    if not path.is_file():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return np.asarray(data[array], dtype=np.float64)
-    except (OSError, KeyError, ValueError):
-        return None
+class DamagedFile(Exception):
+    """A file of the run folder that is there but cannot be read whole (docs/reports.md, "Damaged run folders")."""
+
+    def __init__(self, path: Path, why: str) -> None:
+        super().__init__(f"{path}: {why}")
+        self.path = path
+        self.why = why
 
 
-def load_reference(path: Path) -> dict[str, np.ndarray] | None:
-    if not path.is_file():
+def read_npz(
+    path: Path, arrays: tuple[str, ...], others: bool = False
+) -> tuple[dict[str, np.ndarray], dict[str, str]] | None:
+    """The arrays ``arrays`` of an .npz, each read whole (so zip checks its CRC-32), and with ``others``
+    every other array but ``metadata``: (arrays, what is wrong with each of those others that could
+    not be read, by name). None when there is no such file; DamagedFile when it is there but is no file, cannot be
+    opened, or one of ``arrays`` is missing or unreadable or they are not images of one shape."""
+    if not path.exists() and not path.is_symlink():
         return None
+    if not path.is_file():
+        raise DamagedFile(path, "a folder, not a file" if path.is_dir() else "not a regular file")
+    out: dict[str, np.ndarray] = {}
+    bad: dict[str, str] = {}
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: np.asarray(data[k]) for k in data.files if k != "metadata"}
-    except (OSError, ValueError):
+            absent = [a for a in arrays if a not in data.files]
+            if absent:
+                raise DamagedFile(path, f"lacks the array(s) {', '.join(absent)}")
+            for name in [*arrays, *(k for k in data.files if k not in arrays and k != "metadata" and others)]:
+                try:
+                    out[name] = np.asarray(data[name])
+                except Exception as exc:  # one member's CRC-32, its zlib stream, its .npy header
+                    if name in arrays:
+                        raise
+                    bad[name] = f"its array {name} is unreadable ({type(exc).__name__}: {exc})"
+    except DamagedFile:
+        raise
+    except Exception as exc:  # np.load raises BadZipFile, EOFError, zlib.error, ValueError, OSError ...
+        raise DamagedFile(path, f"not a readable .npz ({type(exc).__name__}: {exc})") from None
+    shapes = {out[a].shape for a in arrays}
+    if any(len(s) != 2 for s in shapes) or len(shapes) > 1:
+        raise DamagedFile(path, f"arrays {', '.join(arrays)} are not images of one shape ({sorted(shapes)})")
+    return out, bad
+
+
+def load_accessibility(path: Path, array: str = "accessibility", on_damage=None) -> np.ndarray | None:
+    """One image of an .npz as float64; None when missing or damaged (``on_damage`` is then called with
+    what is wrong with it)."""
+    try:
+        read = read_npz(path, (array,))
+    except DamagedFile as exc:
+        if on_damage is not None:
+            on_damage(exc.why)
         return None
+    return None if read is None else np.asarray(read[0][array], dtype=np.float64)
+
+
+def load_reference(path: Path, on_damage=None) -> dict[str, np.ndarray] | None:
+    """A reference's (or height-field reference's) arrays; None when missing or when its accessibility
+    or mask cannot be read (``on_damage`` is then called with what is wrong). Another array that cannot
+    be read (spp, stderr) is left out of the dict, and ``on_damage`` called with what is wrong and
+    that only it is left out."""
+    try:
+        read = read_npz(path, ("accessibility", "mask"), others=True)
+    except DamagedFile as exc:
+        if on_damage is not None:
+            on_damage(exc.why)
+        return None
+    if read is None:
+        return None
+    arrays, bad = read
+    if bad and on_damage is not None:
+        on_damage("; ".join(bad.values()), f"its array(s) {', '.join(bad)} only (the rest of it is reported)")
+    return arrays
 
 
 def signed_error(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:

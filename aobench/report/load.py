@@ -19,7 +19,7 @@ from typing import Any
 from aobench.definition import DEFAULT_RADIUS, AODefinition
 from aobench.errors import UserError
 from aobench.results import layout
-from aobench.results.folder import read_manifest, read_results
+from aobench.results.folder import UNREADABLE, read_manifest, read_results
 
 # Listing every missing setting of a large sweep would bury the report: this many, then a count.
 MAX_MISSING_LISTED = 40
@@ -35,10 +35,43 @@ class RunFolder:
     source: str  # "results.parquet" or "rows.jsonl"
     missing: list[str] = field(default_factory=list)  # what an incomplete run lacks, one line each
     notes: list[str] = field(default_factory=list)  # what the reader had to work around
+    # the files that are there but cannot be read, by run-folder-relative name: what is wrong with each
+    # and what the report left out for it (docs/reports.md, "Damaged run folders")
+    damaged: dict[str, Damage] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
-        return self.manifest.get("status") == "complete" and self.source == "results.parquet" and not self.missing
+        return (
+            self.manifest.get("status") == "complete"
+            and self.source == "results.parquet"
+            and not self.missing
+            and not self.damaged
+        )
+
+    def damage(self, path: Path | str, why: str, lost: str | None = None) -> None:
+        """Record that ``path`` (in the run folder) is damaged (``why``) and that the report left ``lost``
+        out (None: nothing yet; whatever reads it later adds what it leaves out)."""
+        name = self.relative(path)
+        entry = self.damaged.setdefault(name, Damage(name, why))
+        if lost is not None and lost not in entry.lost:
+            entry.lost.append(lost)
+
+    def on_damage(self, path: Path | str, lost: str):
+        """The ``on_damage`` callback of aobench.report.images' loaders for ``path``: ``lost`` is what the
+        caller leaves out without the file; a loader that could read part of it says what it lost instead."""
+        return lambda why, partly=None: self.damage(path, why, partly or lost)
+
+    def relative(self, path: Path | str) -> str:
+        path = Path(path)
+        try:
+            return path.relative_to(self.path).as_posix()
+        except ValueError:
+            return path.as_posix()
+
+    @property
+    def left_out(self) -> list[str]:
+        """One line per damaged file: its name, what is wrong with it, what the report left out."""
+        return [d.line() for d in self.damaged.values()]
 
     @property
     def label(self) -> str:
@@ -111,6 +144,18 @@ class RunFolder:
         return info.get("defaults") if info else None
 
 
+@dataclass
+class Damage:
+    """One damaged file of a run folder: what is wrong with it and what the report left out for it."""
+
+    file: str  # relative to the run folder
+    why: str
+    lost: list[str] = field(default_factory=list)
+
+    def line(self) -> str:
+        return f"{self.file}: {self.why}; left out: {'; '.join(self.lost) or 'nothing'}"
+
+
 @dataclass(frozen=True, eq=False)
 class View:
     """One view of a run: scene, camera and resolution; ``id`` is its folder under images/."""
@@ -176,12 +221,85 @@ def load_run(path: str | Path) -> RunFolder:
             "running); no finish time, wall time or failure count"
         )
     table, source, unread, notes = read_results(path, tuple(manifest.get("metrics") or ()))
-    missing += unread
     run = RunFolder(path, manifest, table, source, missing, notes)
+    _check_manifest(run)
+    for line in unread:
+        _results_damage(run, line)
+    _rows_damage(run)
+    _no_rows(run)
     _check_columns(run)
+    _check_rows(run)
     _missing_runs(run)
     _missing_images(run)
     return run
+
+
+def _no_rows(run: RunFolder) -> None:
+    """A UserError when no row can be read of a run that has some: results.parquet and rows.jsonl
+    damaged or gone. (A run killed before its first row has none, and is still reported.)"""
+    if not run.table.empty:
+        return
+    recorded = run.manifest.get("rows") if run.manifest.get("status") == "complete" else None
+    rows_file = run.path / layout.ROWS
+    if isinstance(recorded, int) and recorded > 0 and run.source == layout.ROWS and rows_file.is_file():
+        run.damage(rows_file, f"holds no whole row; the manifest records {recorded}", "every row")
+    damaged = [d.line() for name, d in run.damaged.items() if name in (layout.RESULTS, layout.ROWS)]
+    if damaged:
+        raise UserError(f"{run.path}: nothing to report, no row can be read: " + "; ".join(damaged))
+    if isinstance(recorded, int) and recorded > 0:
+        raise UserError(
+            f"{run.path}: nothing to report: the manifest records {recorded} rows, but there is neither "
+            f"{layout.RESULTS} nor {layout.ROWS}"
+        )
+
+
+def _rows_damage(run: RunFolder) -> None:
+    """rows.jsonl read in place of results.parquet for a run that finished: a line that is not whole
+    JSON is damage (only a killed run can leave its last line cut off), recorded with the row it lost."""
+    if run.source != layout.ROWS or run.manifest.get("status") != "complete":
+        return
+    prefix = f"{layout.ROWS}: "
+    for note in list(run.notes):
+        where, sep, _ = note.removeprefix(prefix).partition(" is not whole JSON")
+        if note.startswith(prefix) and sep:
+            run.notes.remove(note)
+            run.damage(run.path / layout.ROWS, f"{where} is not whole JSON", f"the row of {where}")
+
+
+def _check_manifest(run: RunFolder) -> None:
+    """The manifest's record of the views and definitions, which every part of the report reads: one
+    message naming manifest.json and the key when a hand edit (or a flipped bit) broke it."""
+    file = run.path / layout.MANIFEST
+    views, definitions = run.manifest.get("views"), run.manifest.get("definitions")
+    view_keys, definition_keys = ("view", "scene", "camera", "width", "height"), ("radius", "falloff", "weighting")
+    if not isinstance(views, list) or not all(isinstance(v, dict) and all(k in v for k in view_keys) for v in views):
+        raise UserError(f"{file}: 'views' is not a list of views with {', '.join(view_keys)}: the manifest is damaged")
+    if definitions is not None and not (
+        isinstance(definitions, list)
+        and definitions
+        and all(isinstance(d, dict) and all(k in d for k in definition_keys) for d in definitions)
+    ):
+        raise UserError(
+            f"{file}: 'definitions' is not a list of AO definitions with {', '.join(definition_keys)}: "
+            "the manifest is damaged"
+        )
+
+
+def _results_damage(run: RunFolder, line: str) -> None:
+    """A line of read_results' ``missing``: a damaged results.parquet or rows.jsonl goes to the damaged
+    files (what the report left out for it), anything else stays missing."""
+    name, sep, why = line.partition(UNREADABLE)
+    if not sep or name not in (layout.RESULTS, layout.ROWS):
+        run.missing.append(line)
+        return
+    why = why.strip().removeprefix("(").removesuffix(")")
+    if not why.startswith("a folder"):
+        why = f"not a readable {'Parquet file' if name == layout.RESULTS else 'file'} ({why})"
+    if name == layout.RESULTS and run.source == layout.ROWS and not run.table.empty:
+        lost = f"nothing: its {len(run.table)} rows read from {layout.ROWS} instead"
+    else:
+        lost = "every row"
+    run.damage(run.path / name, why, lost)
 
 
 REQUIRED_COLUMNS = ("scene", "camera", "view", "method", "params", "status")
@@ -193,6 +311,32 @@ def _check_columns(run: RunFolder) -> None:
     absent = [c for c in REQUIRED_COLUMNS if c not in run.table.columns]
     if absent:
         raise UserError(f"{run.path / run.source}: the results lack the columns {absent}: not an aobench results table")
+
+
+def _check_rows(run: RunFolder) -> None:
+    """Rows whose ``params`` (or ``post``) is not the JSON the runner wrote (a flipped bit inside the
+    string leaves the line JSON): left out, each recorded as damage of the file it came from."""
+    if run.table.empty:
+        return
+    bad = []
+    for i, row in enumerate(run.table.to_dict("records"), 1):
+        params, post = row.get("params"), row.get("post")
+        if not _json_is(params, dict) or (isinstance(post, str) and not _json_is(post, list)):
+            bad.append(i)
+            run.damage(
+                run.path / run.source,
+                "some rows' params or post are not JSON",
+                f"row {i} ({row.get('view')} {row.get('method')})",
+            )
+    if bad:
+        run.table = run.table.drop(index=run.table.index[[i - 1 for i in bad]]).reset_index(drop=True)
+
+
+def _json_is(text: Any, kind: type) -> bool:
+    try:
+        return isinstance(json.loads(text), kind)
+    except (TypeError, ValueError):
+        return False
 
 
 def _missing_runs(run: RunFolder) -> None:
@@ -256,9 +400,45 @@ def _missing_images(run: RunFolder) -> None:
     )
     for view in run.views():
         ref = run.reference_file(view)
+        if _not_a_file(run, ref):  # what is left out for it: said where it would be read
+            continue
         if not ref.is_file():
             run.missing.append(f"{ref.relative_to(run.path)} ({why}): no error maps for this view")
+        hf = run.heightfield_file(view)
+        if not _not_a_file(run, hf) and finished and not hf.is_file() and _has_hf(run, view):
+            run.missing.append(
+                f"{hf.relative_to(run.path)} (the height-field reference, scored against by rmse_hf): "
+                "no representation image for this view"
+            )
     if "image" in run.table.columns:
         for image in run.table["image"]:
             if isinstance(image, str) and image and not (run.path / image).is_file():
-                run.missing.append(f"{image} (a method image named in the results)")
+                if not _not_a_file(run, run.path / image):
+                    run.missing.append(f"{image} (a method image named in the results)")
+    paths = run.path / layout.PATHS
+    if (
+        not _not_a_file(run, paths, "the temporal stability section")
+        and finished
+        and not paths.is_file()
+        and _has_paths(run)
+    ):
+        run.missing.append(f"{layout.PATHS} (the per-path summary): no temporal stability section")
+
+
+def _not_a_file(run: RunFolder, path: Path, lost: str | None = None) -> bool:
+    """Whether ``path`` is there but is no file (a folder in its place): recorded as damaged."""
+    if path.exists() and not path.is_file():
+        run.damage(path, "a folder, not a file" if path.is_dir() else "not a regular file", lost)
+        return True
+    return False
+
+
+def _has_hf(run: RunFolder, view: View) -> bool:
+    """Whether the view's rows were scored against a height-field reference (so its file should be there)."""
+    rows = run.view_rows(view)
+    return "rmse_hf" in rows and bool(rows["rmse_hf"].notna().any())
+
+
+def _has_paths(run: RunFolder) -> bool:
+    """Whether some row is a frame of a camera path (so paths.parquet should be there)."""
+    return "path" in run.table and bool((run.table["path"].fillna("").astype(str) != "").any())

@@ -84,6 +84,7 @@ def write_report(
     )
     files.say(f"read {len(run.table)} rows of {len(run.views())} views from {run.source}")
     blocks = run_blocks(run, files, error_scale)
+    files.left_out = run.left_out
     files.write_documents(blocks, f"aobench report: {run.label}")
     return files
 
@@ -124,27 +125,8 @@ class ViewAnalysis:
 def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> list:
     table = run.table
     metric = an.primary_metric(table) if not table.empty else None
-    m = run.manifest
-    blocks: list = [doc.Heading(1, f"aobench report: {run.label}")]
-    state = "complete" if run.complete else "INCOMPLETE"
-    blocks.append(
-        doc.Text(
-            f"Run folder {run.path} ({state}). Experiment {m.get('experiment')!r}"
-            + (f": {run.spec['description'].rstrip('.')}. " if run.spec.get("description") else ". ")
-            + f"Created {m.get('created', '?')}, finished {m.get('finished', 'never')}; aobench {m.get('aobench_version', '?')}, "
-            f"git commit {m.get('git_commit') or 'unknown'}. Rows read from {run.source}: {len(table)}."
-        )
-    )
-    if run.missing:
-        title = (
-            "This run is incomplete. Reported: what it stored. Missing:"
-            if m.get("status") != "complete"
-            else "This run finished, but some of what it should hold is missing:"
-        )
-        blocks.append(doc.Warning_(title, run.missing))
-    if run.notes:
-        blocks.append(doc.Warning_("Notes on reading the run folder:", run.notes))
-    busy = flags.unreliable_run(m)
+    blocks: list = []
+    busy = flags.unreliable_run(run.manifest)
     if busy:
         blocks.append(doc.Warning_(busy))
     analyses = [ViewAnalysis(run, view, metric) for view in run.views()]
@@ -167,7 +149,39 @@ def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> lis
     blocks += temporal.temporal_blocks(run, files)
     blocks += decomposition_blocks(run, files)
     blocks += failure_blocks(run, files)
+    # The top last: every file the report read has been read by now, so it can say which were damaged.
+    return head_blocks(run) + blocks
+
+
+def head_blocks(run: RunFolder) -> list:
+    """The title, what the run is, what it lacks, which damaged files the report left out, the notes."""
+    m, table = run.manifest, run.table
+    blocks: list = [doc.Heading(1, f"aobench report: {run.label}")]
+    state = "complete" if run.complete else "INCOMPLETE"
+    blocks.append(
+        doc.Text(
+            f"Run folder {run.path} ({state}). Experiment {m.get('experiment')!r}"
+            + (f": {run.spec['description'].rstrip('.')}. " if run.spec.get("description") else ". ")
+            + f"Created {m.get('created', '?')}, finished {m.get('finished', 'never')}; aobench {m.get('aobench_version', '?')}, "
+            f"git commit {m.get('git_commit') or 'unknown'}. Rows read from {run.source}: {len(table)}."
+        )
+    )
+    if run.missing:
+        title = (
+            "This run is incomplete. Reported: what it stored. Missing:"
+            if m.get("status") != "complete"
+            else "This run finished, but some of what it should hold is missing:"
+        )
+        blocks.append(doc.Warning_(title, run.missing))
+    if run.damaged:
+        blocks.append(doc.Warning_(LEFT_OUT, run.left_out))
+    if run.notes:
+        blocks.append(doc.Warning_("Notes on reading the run folder:", run.notes))
     return blocks
+
+
+# The heading of the damaged files' list (docs/reports.md, "Damaged run folders").
+LEFT_OUT = "Left out: these files of the run folder are damaged; the report shows everything else:"
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -280,13 +294,14 @@ def reference_blocks(run: RunFolder, files: Files) -> list:
         floor = float(floors[0]) if len(floors) == 1 else (float(np.median(floors)) if len(floors) else math.nan)
         shown_floor = format_value(floor) if len(floors) <= 1 else f"{floors.min():.4g} to {floors.max():.4g}"
         ref_file = run.reference_file(view)
-        stored = load_reference(ref_file)
+        lost = f"the reference table's hit pixels, spp and stderr of {view.title}"
+        stored = load_reference(ref_file, run.on_damage(ref_file, lost))
         spp = stderr_max = hit = math.nan
         if stored is not None:
             mask = np.asarray(stored["mask"], bool)
             hit = int(mask.sum())
-            spp = float(np.mean(stored["spp"][mask])) if hit else math.nan
-            stderr_max = float(np.nanmax(stored["stderr"][mask])) if hit else math.nan
+            spp = _masked(stored, "spp", mask, np.mean) if hit else math.nan
+            stderr_max = _masked(stored, "stderr", mask, np.nanmax) if hit else math.nan
         width = rows["width"].iloc[0] if "width" in rows and len(rows) else None
         height = rows["height"].iloc[0] if "height" in rows and len(rows) else None
         t.add(
@@ -298,13 +313,29 @@ def reference_blocks(run: RunFolder, files: Files) -> list:
                 "noise_floor": floor,
                 "mean_spp": spp,
                 "max_stderr": stderr_max,
-                "reference_file": ref_file.relative_to(run.path).as_posix() if stored is not None else "missing",
+                "reference_file": (
+                    ref_file.relative_to(run.path).as_posix() if stored is not None else _absent(run, ref_file)
+                ),
             },
             {"noise_floor": shown_floor, "hit_pixels": format_value(hit) if stored is not None else "-"},
         )
     if len(t):
         blocks.append(files.table(t))
     return blocks
+
+
+def _masked(stored: dict, array: str, mask: np.ndarray, reduce) -> float:
+    """``reduce`` of a reference's ``array`` over its hit pixels; NaN when the file lacks it or it is of
+    another shape (an .npz rewritten by hand: its other arrays are still reported)."""
+    values = stored.get(array)
+    if values is None or np.shape(values) != mask.shape:
+        return math.nan
+    return float(reduce(np.asarray(values)[mask]))
+
+
+def _absent(run: RunFolder, path: Path) -> str:
+    """'damaged' or 'missing': the reference table's word for a reference it could not read."""
+    return "damaged" if run.relative(path) in run.damaged else "missing"
 
 
 def timing_blocks(run: RunFolder, files: Files) -> list:
@@ -757,7 +788,7 @@ def _float(value) -> float:
         return math.nan
 
 
-def _grid_cells(run: RunFolder, picks: dict, metric: str) -> tuple[list[Cell], list[str]]:
+def _grid_cells(run: RunFolder, picks: dict, metric: str, title: str) -> tuple[list[Cell], list[str]]:
     cells: list[Cell] = []
     timings = []
     for method, (best, default, swept) in picks.items():
@@ -777,8 +808,13 @@ def _grid_cells(run: RunFolder, picks: dict, metric: str) -> tuple[list[Cell], l
             note = f"{metric} {format_value(error, 3)}" + (" (mean)" if seeds > 1 and row is best.row else "")
             note += f", {format_value(_float(row.get('time_ms_median')), 3)} ms"
             image = str(row.get("image")) if row.get("image") else None
-            acc = load_accessibility(run.path / image) if image else None
-            flip = load_accessibility(run.path / flip_map_file(image), "flip") if image else None
+            acc = flip = None
+            if image:
+                where = f"the image grid of {title}"
+                acc = load_accessibility(run.path / image, on_damage=run.on_damage(run.path / image, f"its cell in {where}"))
+                flip_file = run.path / flip_map_file(image)
+                recomputed = f"nothing: the FLIP map in {where} recomputed from its image and the reference"
+                flip = load_accessibility(flip_file, "flip", run.on_damage(flip_file, recomputed))
             cells.append(Cell(text, acc, note, flip))
         timings.append(f"{method}: {best.row.get('renderer')}, clock {best.row.get('clock')}")
     return cells, timings
@@ -787,8 +823,10 @@ def _grid_cells(run: RunFolder, picks: dict, metric: str) -> tuple[list[Cell], l
 def prepare_grid(run: RunFolder, a: ViewAnalysis, picks: dict) -> GridMaps | None:
     if not picks or a.metric is None:  # picks are made only with a metric
         return None
-    cells, a.timings = _grid_cells(run, picks, a.metric)
-    return grid_maps(load_reference(run.reference_file(a.view)), cells)
+    cells, a.timings = _grid_cells(run, picks, a.metric, a.view.title)
+    ref = run.reference_file(a.view)
+    lost = f"the error maps of the image grid of {a.view.title}"
+    return grid_maps(load_reference(ref, run.on_damage(ref, lost)), cells)
 
 
 def image_blocks(run: RunFolder, files: Files, a: ViewAnalysis, picks: dict, scale, machine: str) -> list:
@@ -819,7 +857,8 @@ def image_blocks(run: RunFolder, files: Files, a: ViewAnalysis, picks: dict, sca
         "the method and of the reference (both decoded from sRGB to CIELAB)."
     )
     if a.maps.reference is None:
-        caption += " The reference image is missing from the run folder: no error maps."
+        where = "damaged in" if _absent(run, run.reference_file(view)) == "damaged" else "missing from"
+        caption += f" The reference image is {where} the run folder: no error maps."
     return [doc.Heading(3, "Images"), files.later(draw_grid, f"grid__{name}", caption, f"image grid, {scene}/{camera}", pinned=True)]
 
 

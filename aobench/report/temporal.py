@@ -59,8 +59,34 @@ def _label(row) -> str:
     return f"{row['method']}, {_jitter(row)}"
 
 
+# The columns of paths.parquet this section reads (docs/metrics.md, "Per-path metrics").
+PATHS_COLUMNS = (
+    "scene", "path", "method", "base_method", "params", "ao_radius", "ao_falloff", "ao_weighting", "first_frame",
+    "rmse_frames", "rmse_mean", "flicker_frames", "flicker",
+)  # fmt: skip
+
+
+def read_path_table(run: RunFolder):
+    """paths.parquet, or None when the run has none or it is damaged (recorded in ``run.damaged``: a
+    folder in its place is recorded when the run folder is loaded)."""
+    file = run.path / layout.PATHS
+    lost = "the temporal stability section"
+    if not file.is_file():
+        return None
+    try:
+        paths = read_paths(run.path)
+    except Exception as exc:  # pyarrow raises several types for a truncated or foreign file
+        run.damage(file, f"not a readable Parquet file ({type(exc).__name__}: {exc})", lost)
+        return None
+    absent = [c for c in PATHS_COLUMNS if paths is not None and c not in paths.columns]
+    if absent:
+        run.damage(file, f"lacks the columns {', '.join(absent)}", lost)
+        return None
+    return paths
+
+
 def temporal_blocks(run: RunFolder, files: Files) -> list:
-    paths = read_paths(run.path)
+    paths = read_path_table(run)
     if paths is None or paths.empty:
         return []
     d = run.definition
@@ -312,9 +338,12 @@ def _frames(run: RunFolder, setting: dict) -> list[tuple[int, np.ndarray, np.nda
     ].sort_values("frame")
     out = []
     for r in rows.to_dict("records"):
-        a = load_accessibility(run.path / r["image"]) if r.get("image") else None
+        lost = f"frame {r['frame']} of the frame strip and animation of {r['scene']}/{r['path']}"
+        image = run.path / r["image"] if r.get("image") else None
+        a = load_accessibility(image, on_damage=run.on_damage(image, lost)) if image is not None else None
         primary = layout.reference_stem(layout.REFERENCE, r["view"], d["radius"], d["falloff"], d["weighting"], True)
-        ref = load_reference(run.path / layout.npz(primary))
+        ref_file = run.path / layout.npz(primary)
+        ref = load_reference(ref_file, run.on_damage(ref_file, lost))
         if a is None or ref is None:
             continue
         out.append((int(r["frame"]), a, ref["accessibility"].astype(np.float64), ref["mask"] & np.isfinite(a)))

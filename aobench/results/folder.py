@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
-from aobench.fileio import atomic_write
+from aobench.fileio import atomic_write, writing
 from aobench.results.contract import MANIFEST_KIND, SCHEMA_VERSION, paths_arrow, results_arrow, tidy_table
 from aobench.results.layout import MANIFEST, PATHS, RESULTS, ROWS, TUNE_KIND, TUNE_MANIFEST, TUNE_SCHEMA_VERSION
 from aobench.results.migrate import can_migrate, migrate_manifest, migrate_rows
@@ -36,6 +36,8 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     if not path.is_dir():
         raise UserError(f"{path}: not a folder (give a run folder, results/<experiment>/<run-id>/)")
     manifest_file = path / MANIFEST
+    if manifest_file.exists() and not manifest_file.is_file():
+        raise UserError(f"{manifest_file}: cannot read the manifest (a folder, not a file)")
     if not manifest_file.is_file():
         raise UserError(f"{path}: not an aobench run folder (no {MANIFEST})")
     try:
@@ -103,14 +105,17 @@ class RowLog:
     """rows.jsonl: one JSON object per line, appended and flushed as each task ends."""
 
     def __init__(self, run_dir: Path) -> None:
-        self.file = open(Path(run_dir) / ROWS, "a")
+        self.path = Path(run_dir) / ROWS
+        self.file = open(self.path, "a")
 
     def append(self, row: dict) -> None:
-        self.file.write(row_line(row))
-        self.file.flush()
+        with writing(self.path):  # a full disk: the message names rows.jsonl
+            self.file.write(row_line(row))
+            self.file.flush()
 
     def close(self) -> None:
-        self.file.close()
+        with writing(self.path):
+            self.file.close()
 
 
 def write_results(run_dir: Path, rows: list[dict], metrics: tuple[str, ...]) -> Path:
@@ -135,6 +140,10 @@ def parquet_bytes(table) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
+# How read_results' ``missing`` says that a file is there but cannot be read: "<file> is unreadable (<why>)".
+UNREADABLE = " is unreadable "
+
+
 def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, list[str], list[str]]:
     """(table, source, missing, notes): results.parquet, or rows.jsonl for a run that did not finish."""
     import pandas as pd
@@ -149,20 +158,29 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
         try:
             table = pd.read_parquet(parquet)
         except Exception as exc:  # pyarrow raises several types for a truncated or foreign file
-            missing.append(f"{RESULTS} is unreadable ({type(exc).__name__}: {exc})")
+            missing.append(f"{RESULTS}{UNREADABLE}({type(exc).__name__}: {exc})")
         else:
             if old:
                 table = tidy_table(migrate_rows(_records(table), version, SCHEMA_VERSION), metrics)
                 notes.append(f"a run folder of schema version {version}, read as version {SCHEMA_VERSION}")
             return table, RESULTS, missing, notes
+    elif parquet.exists():  # a folder (or a device) where the table should be
+        missing.append(f"{RESULTS}{UNREADABLE}(a folder, not a file)")
     else:
         missing.append(f"{RESULTS} (written when a run ends)")
     rows_file = path / ROWS
+    if rows_file.exists() and not rows_file.is_file():
+        missing.append(f"{ROWS}{UNREADABLE}(a folder, not a file)")
+        return pd.DataFrame(), ROWS, missing, notes
     if not rows_file.is_file():
         missing.append(f"{ROWS}: no method run finished before the run stopped")
         return pd.DataFrame(), ROWS, missing, notes
     rows = []
-    lines = rows_file.read_text(errors="replace").splitlines()
+    try:
+        lines = rows_file.read_text(errors="replace").splitlines()
+    except OSError as exc:
+        missing.append(f"{ROWS}{UNREADABLE}({exc})")
+        return pd.DataFrame(), ROWS, missing, notes
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue

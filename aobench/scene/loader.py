@@ -21,7 +21,7 @@ from aobench.scene.meshio import MeshFileError, check_mesh_file, checked_bounds,
 from aobench.scene.messages import validation_message as _validation_message
 from aobench.scene.normals import vertex_normals, weld
 from aobench.scene.path import frame_name, path_poses
-from aobench.yamlio import YamlLoader, load_yaml
+from aobench.yamlio import YamlLoader, decode, describe_error, load_yaml
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,15 +133,12 @@ def parse_yaml(path: Path, model: type[ModelT]) -> tuple[ModelT, bytes]:
         raw = Path(path).read_bytes()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    text = raw.decode("utf-8", errors="replace")
-    try:
+    text = ""
+    try:  # strictly: UTF-8, each key once, bounded nesting and aliases (docs/scenes.md, "How files are read")
+        text = decode(raw)
         data = load_yaml(text)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        raise ConfigError(f"{where}: YAML syntax error: {exc.problem or exc}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML error: {exc}") from None
+        raise ConfigError(describe_error(path, exc, text)) from None
     if data is None:
         raise ConfigError(f"{path}: the file is empty")
     if not isinstance(data, dict):
@@ -184,9 +181,10 @@ def _build_mesh(obj: schema.SceneObject, index: int, vertices: np.ndarray, faces
 
     m = transform_matrix(obj.transform)
     linear = m[:3, :3]
+    local = float(np.abs(vertices).max(initial=0.0))
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
         vertices = vertices @ linear.T + m[:3, 3]  # scales are positive (schema), so winding is kept
-    _check_placed(vertices, obj, where)
+    _check_placed(vertices, obj, where, local)
 
     tri = vertices[faces]
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
@@ -208,15 +206,28 @@ def _build_mesh(obj: schema.SceneObject, index: int, vertices: np.ndarray, faces
     return Mesh(name, obj.shape, vertices, faces, normals, dropped, source)
 
 
-def _check_placed(points: np.ndarray, obj: schema._Object, where: str) -> None:
-    """ConfigError when the object's transform takes ``points`` (world space) beyond float64's range:
-    finite transform values (the schema refuses others) can still overflow on a large object."""
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+"""The largest coordinate a scene may place: the G-buffer and Mitsuba take view-space positions, the
+cameras and the clip planes in float32 (docs/scenes.md, "Scene files"), where anything larger is infinite."""
+
+
+def _check_placed(points: np.ndarray, obj: schema._Object, where: str, local: float | None = None) -> None:
+    """ConfigError when the object's transform takes ``points`` (world space) beyond float64's range
+    (finite transform values, which the schema checks, can still overflow on a large object), or when
+    they lie beyond float32's: ``local`` (the largest coordinate before the transform) says whether the
+    object itself or its transform put them there."""
+    t = obj.transform
+    moved = f"(scale {t.scale}, rotate {list(t.rotate)}, translate {list(t.translate)})"
     if not np.all(np.isfinite(points)):
-        t = obj.transform
-        raise ConfigError(
-            f"{where}: the transform (scale {t.scale}, rotate {list(t.rotate)}, translate {list(t.translate)}) "
-            "takes the object's vertices to infinity"
-        )
+        raise ConfigError(f"{where}: the transform {moved} takes the object's vertices to infinity")
+    reach = float(np.abs(points).max(initial=0.0))
+    if reach <= FLOAT32_MAX:
+        return
+    what = f"the {getattr(obj, 'shape', 'object')}" + (f" {obj.name!r}" if obj.name else "")
+    limit = f"beyond float32's range (+-{FLOAT32_MAX:.4g}), in which the G-buffer and Mitsuba compute"
+    if local is not None and local > FLOAT32_MAX:
+        raise ConfigError(f"{where}: {what} has a vertex coordinate of {local:.4g}, {limit}")
+    raise ConfigError(f"{where}.transform: {moved[1:-1]} takes a vertex coordinate of {what} to {reach:.4g}, {limit}")
 
 
 def _check_bounds_placed(bounds: np.ndarray, obj: schema._Object, where: str) -> None:
@@ -224,7 +235,20 @@ def _check_bounds_placed(bounds: np.ndarray, obj: schema._Object, where: str) ->
     corners = np.array([[bounds[i, 0], bounds[j, 1], bounds[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     m = transform_matrix(obj.transform)
     with np.errstate(over="ignore", invalid="ignore"):
-        _check_placed(corners @ m[:3, :3].T + m[:3, 3], obj, where)
+        placed = corners @ m[:3, :3].T + m[:3, 3]
+    _check_placed(placed, obj, where, float(np.abs(bounds).max()))
+
+
+def _check_camera(eye, target, far: float, where: str) -> None:
+    """ConfigError when a camera's eye, target or far plane lies beyond float32's range (FLOAT32_MAX);
+    checked before the camera is made, whose view matrix would overflow in float64 first."""
+    for key, values in (("eye", eye), ("target", target), ("far", (far,))):
+        reach = max(abs(float(v)) for v in values)
+        if reach > FLOAT32_MAX:
+            raise ConfigError(
+                f"{where}: {key} {reach:.4g} is beyond float32's range (+-{FLOAT32_MAX:.4g}), "
+                "in which the G-buffer and Mitsuba compute"
+            )
 
 
 def load_scene(path: str | Path, geometry: bool = True) -> Scene:
@@ -276,6 +300,7 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
         if c.path is None and c.orbit is None:
             eye, target = c.eye, c.target
             assert eye is not None and target is not None  # the schema requires both of a fixed camera
+            _check_camera(eye, target, c.far, f"{label}: cameras[{i}] ({c.name})")
             try:
                 cameras.append(Camera(c.name, eye, target, c.up, c.fov_y, c.resolution, c.near, c.far))
             except ValueError as exc:
@@ -285,6 +310,7 @@ def build_scene(spec: schema.SceneFile, path: Path | None, raw: bytes = b"", geo
         poses = path_poses(c)
         frames = []
         for k, (eye, target) in enumerate(poses):
+            _check_camera(eye, target, c.far, f"{label}: cameras[{i}].{key} ({c.name}), frame {k}")
             try:
                 frames.append(
                     Camera(

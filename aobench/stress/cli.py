@@ -41,12 +41,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--out",
-        type=Path,
         default=DEFAULT_OUT,
         help=f"folder for stress.json, stress.csv, stress.md (default {DEFAULT_OUT})",
     )
     p.add_argument("--json", action="store_true", help="print the JSON document instead of the summary")
-    p.add_argument("--plugin-path", action="append", default=[], type=Path, help="a plugin folder (repeatable)")
+    p.add_argument("--plugin-path", action="append", default=[], help="a plugin folder (repeatable)")
     p.add_argument(
         "--stressors",
         default=None,
@@ -66,6 +65,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_stress(args: argparse.Namespace) -> int:
+    from aobench.methods.registry import plugin_paths
     from aobench.stress.output import stability_summary, summary_table, write_outputs
     from aobench.stress.runner import run_stress
     from aobench.stress.stressors import STRESSOR_NAMES
@@ -76,7 +76,8 @@ def cmd_stress(args: argparse.Namespace) -> int:
     stressors = None if args.stressors is None else [s.strip() for s in args.stressors.split(",") if s.strip()]
     if stressors is not None and not stressors:
         raise UserError(f"--stressors names no stressor (known: {', '.join(STRESSOR_NAMES)})")
-    check_output_dir(args.out, "--out")
+    args.plugin_path = plugin_paths(args.plugin_path)  # the options' text: an empty one is refused
+    args.out = check_output_dir(args.out, "--out")
     tty = sys.stderr.isatty() and not args.json
 
     def progress(stressor: str) -> None:

@@ -1,15 +1,22 @@
 #version 430
-// HBAO+-style obscurance (NVIDIA's HBAO+; methods/hbao_plus/__init__.py gives the estimator).
-// DIRECTIONS, STEPS, RADIUS, BIAS, INTENSITY, MAX_RADIUS_PX, DEINTERLEAVE and SEED are #defines from the
-// Python declaration; oracle.py repeats this arithmetic in NumPy. The inner loop has no branch:
-// every sample is fetched and weighted, invalid ones by a select to 0.
+// HBAO+ obscurance as NVIDIA's HBAO+ SDK defines it (methods/hbao_plus/__init__.py gives the estimator and
+// cites the SDK's documentation: GFSDK_SSAO.h's GFSDK_SSAO_Parameters, the HBAO+ product page).
+// DIRECTIONS, STEPS, RADIUS, BIAS, SMALL_SCALE_AO, LARGE_SCALE_AO, POWER_EXPONENT, MAX_RADIUS_PX,
+// DEINTERLEAVE and SEED are #defines from the Python declaration; oracle.py repeats this arithmetic in
+// NumPy. The inner loop has no branch: every sample is fetched and weighted, invalid ones by a select to 0.
 #include "prologue.glsl"
 #include "pcg3d.glsl"
 
 const float HBAOP_INV_R2 = 1.0 / (float(RADIUS) * float(RADIUS));
-// a sample along the normal at the pixel counts 1: the largest clamp(N.V - bias) is 1 - bias
 const int HBAOP_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (as hbao: llvmpipe erred past 32)
-const float HBAOP_SCALE = float(INTENSITY) / (float(DIRECTIONS * STEPS) * (1.0 - float(BIAS)));
+// The SDK's 4 steps of R / (4 + 1) span the nearest 4/5 of R; every step count spans the same.
+const float HBAOP_SPAN = 0.8 / float(STEPS);
+// A sample is small-scale while its step index plus jitter is below STEPS / 4: within the SDK's first step.
+const float HBAOP_NEAR_STEPS = 0.25 * float(STEPS);
+// Both scales divided by 1 - bias (a sample along the normal at the pixel counts 1) and by the sample count.
+const float HBAOP_NORM = 1.0 / (float(DIRECTIONS * STEPS) * (1.0 - float(BIAS)));
+const float HBAOP_NEAR_WEIGHT = float(SMALL_SCALE_AO) * HBAOP_NORM;
+const float HBAOP_FAR_WEIGHT = float(LARGE_SCALE_AO) * HBAOP_NORM;
 
 void main() {
     AobPixel pix;
@@ -23,7 +30,7 @@ void main() {
     vec2 ray_origin = aob_view_ray(vec2(0.5)).xy;
 
     float radius_px = aob_radius_px(pix.z);
-    float step_px = radius_px / float(STEPS + 1);
+    float step_px = radius_px * HBAOP_SPAN;
 #if DEINTERLEAVE
     vec3 h = aob_pcg3d_unit(uvec3(pix.px & 3, uint(SEED)));  // one layer per place in the 4x4 tile
 #else
@@ -33,7 +40,8 @@ void main() {
     float occlusion = 0.0;
     // A do-while, not a for, and each batch's fetches before its arithmetic: on llvmpipe a rolled for
     // loop runs its body once more with every lane off, and every vector value live across a texel
-    // fetch (a function call) is stored and reloaded around it (README "Built-in methods", as hbao).
+    // fetch (a function call) is stored and reloaded around it (docs/methods.md, "Loops on llvmpipe" and
+    // "Fetches before arithmetic", as hbao).
     int k = 0;
     do {
         float theta = AOB_TWO_PI * (float(k) + h.x) / float(DIRECTIONS);
@@ -56,10 +64,12 @@ void main() {
                 float vv = dot(v, v);
                 float a = clamp(dot(pix.n, v) * inversesqrt(max(vv, 1e-30)) - float(BIAS), 0.0, 1.0)
                     * clamp(1.0 - vv * HBAOP_INV_R2, 0.0, 1.0);
+                float weight = (float(j0 + i) + h.y < HBAOP_NEAR_STEPS) ? HBAOP_NEAR_WEIGHT : HBAOP_FAR_WEIGHT;
                 // off the screen or background: open (a select, not a branch)
-                occlusion += (inside && !aob_is_background(zs)) ? a : 0.0;
+                occlusion += (inside && !aob_is_background(zs)) ? weight * a : 0.0;
             }
         }
     } while (++k < DIRECTIONS);
-    out_accessibility = clamp(1.0 - occlusion * HBAOP_SCALE, 0.0, 1.0);
+    // the SDK's 1 - 2 O, then its PowerExponent (pow(1, p) is exactly 1: an open surface stays open)
+    out_accessibility = pow(clamp(1.0 - 2.0 * occlusion, 0.0, 1.0), float(POWER_EXPONENT));
 }

@@ -36,12 +36,16 @@ def _run(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], trace: dic
     radius, bias = f32(params["radius"]), f32(params["bias"])
     directions, steps = params["directions"], params["steps"]
     inv_r2 = f32(1.0) / (radius * radius)
-    scale = f32(params["intensity"]) / (f32(directions * steps) * (f32(1.0) - bias))
+    span = f32(0.8) / f32(steps)
+    near_steps = f32(0.25) * f32(steps)
+    norm = f32(1.0) / (f32(directions * steps) * (f32(1.0) - bias))
+    near_weight = f32(params["small_scale_ao"]) * norm
+    far_weight = f32(params["large_scale_ao"]) * norm
     z = depth
     frag_x, frag_y = xs.astype(f32) + f32(0.5), ys.astype(f32) + f32(0.5)
 
     radius_px = np.minimum(radius * f32(camera.focal_px) / z, f32(params["max_radius_px"]))
-    step_px = radius_px / f32(steps + 1)
+    step_px = radius_px * span
     if params["deinterleave"]:
         hx, hy, _ = pcg3d_unit(xs & 3, ys & 3, np.full(xs.shape, params["seed"]))
     else:
@@ -52,7 +56,7 @@ def _run(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], trace: dic
         theta = TWO_PI * (f32(k) + hx) / f32(directions)
         dx, dy = np.cos(theta), np.sin(theta)
         ray_px = f32(1.0) + hy * step_px
-        for _ in range(steps):
+        for j in range(steps):
             tx, ty = np.floor(frag_x + dx * ray_px), np.floor(frag_y + dy * ray_px)
             margin = np.minimum(margin, texel_margin(frag_x + dx * ray_px, frag_y + dy * ray_px))
             ray_px = ray_px + step_px
@@ -65,7 +69,9 @@ def _run(gbuffer: GBuffer, camera: Camera, params: Mapping[str, Any], trace: dic
             vv = vx * vx + vy * vy + vz * vz
             ndotv = (n[0] * vx + n[1] * vy + n[2] * vz) * (f32(1.0) / np.sqrt(np.maximum(vv, f32(1e-30))))
             a = np.clip(ndotv - bias, f32(0), f32(1)) * np.clip(f32(1.0) - vv * inv_r2, f32(0), f32(1))
+            weight = np.where(f32(j) + hy < near_steps, near_weight, far_weight).astype(f32)
             valid = inside & (zs > 0) & ~np.isinf(zs)
-            occlusion = np.where(valid, occlusion + a, occlusion).astype(f32)
+            occlusion = np.where(valid, occlusion + weight * a, occlusion).astype(f32)
     trace["margin"] = margin[::-1].copy()
-    return finish(np.clip(f32(1.0) - occlusion * scale, f32(0), f32(1)), hit)
+    accessibility = np.clip(f32(1.0) - f32(2.0) * occlusion, f32(0), f32(1))
+    return finish(np.power(accessibility, f32(params["power_exponent"])).astype(f32), hit)

@@ -57,9 +57,15 @@ class Executor(Protocol):
 
 
 def make_executor(
-    name: str, store_root: str, plugin_paths: list[str], address: str | None = None, shared_host: str = "refuse"
+    name: str,
+    store_root: str,
+    plugin_paths: list[str],
+    address: str | None = None,
+    shared_host: str = "refuse",
+    quiet: bool = False,
 ) -> Executor:
-    """The executor called ``name`` (local or ray) over the store at ``store_root``."""
+    """The executor called ``name`` (local or ray) over the store at ``store_root``; ``quiet``: Ray's
+    own log lines below ERROR stay off stderr (docs/ray.md, "Which cluster")."""
     if name == "local":
         if address:
             raise UserError("--address is for the ray executor (use --executor ray)")
@@ -67,7 +73,7 @@ def make_executor(
     if name == "ray":
         from aobench.experiment.execute.ray_executor import RayExecutor
 
-        return RayExecutor(store_root, plugin_paths, address, shared_host=shared_host)
+        return RayExecutor(store_root, plugin_paths, address, shared_host=shared_host, quiet=quiet)
     raise UserError(f"unknown executor {name!r} (local or ray)")
 
 
@@ -88,6 +94,8 @@ class LocalExecutor:
         import socket
         from multiprocessing.connection import Connection
 
+        from aobench.experiment.record.output_folder import children_without_ctrl_c
+
         parent, child = socket.socketpair()
         package_root = str(Path(__file__).resolve().parents[3])  # the folder holding aobench/
         env = dict(os.environ)
@@ -101,9 +109,11 @@ class LocalExecutor:
             json.dumps(self.plugin_paths),
         ]
         self.stderr_tail.clear()
-        self.proc = subprocess.Popen(
-            command, pass_fds=[child.fileno()], stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env
-        )
+        # Ctrl-C is the runner's, which stops the worker (docs/experiments.md, "Interrupts")
+        with children_without_ctrl_c():
+            self.proc = subprocess.Popen(
+                command, pass_fds=[child.fileno()], stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env
+            )
         child.close()
         self.relay = threading.Thread(target=self._relay, args=(self.proc.stderr,), daemon=True)
         self.relay.start()

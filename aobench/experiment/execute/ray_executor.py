@@ -6,7 +6,9 @@ joining). The cluster's GCS port is probed with a socket first and the join is b
 address where nothing answers is one message within ``CONNECT_TIMEOUT_S``. With neither, a local
 instance is started on this machine, and stderr says so.
 
-**Placement.** One worker actor per physical host (Ray nodes grouped by their IP), each reserving
+**Placement.** One worker actor per machine (Ray nodes grouped by the machine identity each node
+reports, aobench/provenance.py ``machine_identity``: two nodes behind two addresses on one machine,
+as containers or pods have, are one machine), each reserving
 every CPU of its node and one GPU where the node has one, through a placement group with
 ``STRICT_SPREAD`` whose bundles are pinned to their nodes (the ``ray.io/node-id`` label): nothing
 else Ray schedules can land on a node that is timing. Several Ray nodes on one host time each
@@ -27,8 +29,16 @@ started here, or ``AOBENCH_RAY_STORE=shared``, lets the workers use the driver's
 **Faults.** A task that raises is a failure row. An actor that dies is dropped, and replaced on its
 node when the node is still alive; its task goes to a live actor and counts as a failure only when
 it has now killed two actors. A task past its time limit has its actor killed (and replaced) and is
-a timeout row. The dispatch loop never sleeps: it waits on Ray's results, bounded by the next time
-limit and the node poll.
+a timeout row. A lost node or a dead actor is one stderr line and an entry of the manifest's
+``cluster.events`` naming the tasks that moved. The dispatch loop never sleeps: it waits on Ray's
+results, bounded by the next time limit and the node poll.
+
+**A lost head.** Ray's core ends the driver's process when the GCS has not answered for
+``gcs_rpc_server_reconnect_timeout_s`` (60 s by default), before any of our code runs again. So
+the node poll probes the GCS port first, and a head that refuses connections for
+``HEAD_GRACE_S`` is a UserError raised from the dispatch loop: the runner marks the run folder
+failed and writes the rows that finished, well within Ray's 60 s; nothing here talks to the GCS
+after that (docs/ray.md, "Faults").
 """
 
 from __future__ import annotations
@@ -36,6 +46,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import io
+import logging
 import os
 import shutil
 import socket
@@ -60,6 +71,8 @@ PROBE_TIMEOUT_S = 5.0
 DEFAULT_GCS_PORT = 6379
 PLACEMENT_TIMEOUT_S = 120.0  # reserving the nodes' CPUs (other Ray work may hold them)
 NODE_POLL_S = 2.0  # how often the node table is read for joined and lost nodes
+HEAD_GRACE_S = 8.0  # the GCS refusing connections this long is a lost head (Ray's core gives up at 60 s)
+MACHINE_TIMEOUT_S = 30.0  # a node's machine identity (a task on that node): else its address stands in
 PIPELINE = 2  # tasks handed to an actor at once (run one after another): hides Ray's round trip
 DEATHS_TO_FAIL = 2  # a task that kills this many actors is a failure row
 STORE_ENV = "AOBENCH_RAY_STORE"  # "shared": the workers use the driver's store directly
@@ -81,14 +94,35 @@ def _gcs_endpoint(address: str) -> tuple[str, int] | None:
         raise UserError(f"Ray address {address!r}: expected HOST:PORT (the head's GCS port, 6379 by default)") from None
 
 
-def connect(ray, address: str | None, where: str) -> bool:
-    """Join the cluster at ``address`` (True) or start a local instance (False)."""
+def _answers(endpoint: tuple[str, int], timeout: float = 1.0) -> bool:
+    """Whether something accepts a TCP connection at ``endpoint``."""
+    try:
+        socket.create_connection(endpoint, timeout=timeout).close()
+    except OSError:
+        return False
+    return True
+
+
+def connect(ray, address: str | None, where: str, quiet: bool = False) -> bool:
+    """Join the cluster at ``address`` (True) or start a local instance (False). ``quiet``: Ray's own
+    log lines at ERROR and above only (``ray.init(logging_level=...)``, its Python logger), and no
+    line of ours about starting a local instance; else Ray's default, INFO (docs/ray.md, "Which
+    cluster"). Its C++ core's lines are left alone: they go to the session's log files, but for a
+    fatal one."""
+    level = logging.ERROR if quiet else logging.INFO
     if address is None:
-        print(
-            "aobench: ray: no --address and no RAY_ADDRESS: starting a local Ray instance on this machine",
-            file=sys.stderr,
+        if not quiet:
+            print(
+                "aobench: ray: no --address and no RAY_ADDRESS: starting a local Ray instance on this machine",
+                file=sys.stderr,
+            )
+        ray.init(
+            address="local",
+            num_cpus=os.cpu_count(),
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=level,
         )
-        ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         return False
     if address.startswith(("http://", "https://")):
         raise UserError(
@@ -109,7 +143,7 @@ def connect(ray, address: str | None, where: str) -> bool:
 
     def join() -> None:
         try:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False, logging_level=level)
             outcome["error"] = None
         except BaseException as exc:  # reported below, in the caller's thread
             outcome["error"] = exc
@@ -197,6 +231,13 @@ class PrivateStore(ArtifactStore):
 
 
 # ---------------------------------------------------------------- the actor
+
+
+def _machine_of_node() -> str:
+    """Run on a node (a Ray task pinned there): that machine's identity."""
+    from aobench.provenance import machine_identity
+
+    return machine_identity()
 
 
 class _RayWorker:
@@ -294,6 +335,8 @@ class _Slot:
 
     node: str
     host: str
+    port: int  # its raylet's, probed when its actor dies: a node that refuses is lost
+    machine: str  # aobench/provenance.py machine_identity, as the node reported it
     cpus: int
     gpus: int
     timed: bool  # may take timed tasks (not on a shared host, unless allowed)
@@ -322,6 +365,7 @@ class RayExecutor:
         plugin_paths: list[str],
         address: str | None = None,
         shared_host: str = "refuse",
+        quiet: bool = False,
     ) -> None:
         try:
             import ray
@@ -332,12 +376,19 @@ class RayExecutor:
 
         self.ray = ray
         self.started_here = False
+        self.closed = False
         joined = True
         if not ray.is_initialized():
             where = "--address" if address else "RAY_ADDRESS"
             address = address or os.environ.get("RAY_ADDRESS") or None
-            joined = connect(ray, address, where)
+            joined = connect(ray, address, where, quiet)
             self.started_here = True
+        try:  # the head's GCS, probed for a lost head (module docstring)
+            gcs_host, _, gcs_port = ray.get_runtime_context().gcs_address.rpartition(":")
+            self.gcs: tuple[str, int] | None = (gcs_host, int(gcs_port))
+        except (AttributeError, ValueError, TypeError):  # Ray Client (ray://) gives none: not probed
+            self.gcs = None
+        self.head_lost = False
         self.store = ArtifactStore(store_root)
         shared = os.environ.get(STORE_ENV, "") == "shared" or not joined
         self.store_root = store_root if shared else None
@@ -350,7 +401,8 @@ class RayExecutor:
         self.refused: set[str] = set()  # nodes whose worker could not start: not tried again
         self.scenes: dict[str, Any] = {}  # scene path: its files in the object store
         self.sent: dict[tuple[str, str], Any] = {}  # (kind, key): the entry in the object store
-        self.cluster: dict[str, Any] = {"store": "shared" if shared else "private", "nodes": []}
+        self.machines: dict[str, str] = {}  # node id: its machine identity
+        self.cluster: dict[str, Any] = {"store": "shared" if shared else "private", "nodes": [], "events": []}
         self.last_poll = 0.0
         try:
             self._place(self._alive_nodes(), initial=True)
@@ -362,23 +414,93 @@ class RayExecutor:
     # ------------------------------------------------------------ nodes and placement
 
     def _alive_nodes(self) -> list[dict]:
+        self._check_head()
         return [n for n in self.ray.nodes() if n.get("Alive") and n.get("Resources", {}).get("CPU", 0) >= 1]
 
+    def _check_head(self) -> None:
+        """Raise a UserError when the head's GCS has refused connections for ``HEAD_GRACE_S``: every
+        call to the GCS would block until Ray's core ends this process (module docstring, "A lost head")."""
+        if self.head_lost:
+            raise UserError("the Ray cluster's head was lost")
+        t0 = time.monotonic()
+        while self.gcs is not None and not _answers(self.gcs):
+            if time.monotonic() - t0 >= HEAD_GRACE_S:
+                self.head_lost = True
+                self._event("head lost", None, [])
+                raise UserError(
+                    f"lost the Ray cluster's head: its GCS at {':'.join(map(str, self.gcs))} has not answered for "
+                    f"{HEAD_GRACE_S:g} s; the rows that finished are kept (a rerun computes only the rest)"
+                )
+            time.sleep(0.5)
+
+    def _machines(self, nodes: list[dict]) -> dict[str, str]:
+        """Each node's machine identity, asked of the node once (a task pinned to it); a node that does
+        not answer within ``MACHINE_TIMEOUT_S`` is taken to be the machine at its address. A cluster of
+        one node has nothing to group: it is not asked (that task would start a Ray worker process,
+        part of Ray's fixed cost, docs/ray.md "What Ray costs") until another node joins."""
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        if len(nodes) == 1 and nodes[0]["NodeID"] not in self.machines:
+            return {nodes[0]["NodeID"]: f"node:{nodes[0]['NodeID']}"}  # not kept: asked when a second node joins
+
+        probe = self.ray.remote(num_cpus=0, max_retries=0)(_machine_of_node)
+        asked = {
+            probe.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)).remote(): n
+            for n in nodes
+            if n["NodeID"] not in self.machines
+        }
+        ready, _ = self.ray.wait(list(asked), num_returns=len(asked), timeout=MACHINE_TIMEOUT_S) if asked else ([], [])
+        for ref, n in asked.items():
+            try:
+                self.machines[n["NodeID"]] = self.ray.get(ref) if ref in ready else f"address:{n['NodeManagerAddress']}"
+            except self.ray.exceptions.RayError:
+                self.machines[n["NodeID"]] = f"address:{n['NodeManagerAddress']}"
+        return {n["NodeID"]: self.machines[n["NodeID"]] for n in nodes}
+
+    def _event(self, event: str, slot: _Slot | None, moved: list[_Item]) -> None:
+        """Record a fault in the manifest's ``cluster.events`` (docs/ray.md, "Faults") and say it on
+        stderr: when, which node, and the tasks that go to other actors."""
+        self.cluster["events"].append(
+            {
+                "at": time.time(),
+                "event": event,
+                "node": slot.node if slot else None,
+                "host": slot.host if slot else None,
+                "moved": [i.task.label for i in moved],
+            }
+        )
+        if slot is None:
+            return
+        what = f"{len(moved)} task{'s' if len(moved) != 1 else ''} go to other actors" if moved else "no task moved"
+        print(
+            f"aobench: ray: {event}: node {slot.host} ({slot.node[:12]}); {what}"
+            + (f" ({', '.join(i.task.label for i in moved[:5])}{', ...' if len(moved) > 5 else ''})" if moved else ""),
+            file=sys.stderr,
+        )
+
     def _place(self, nodes: list[dict], initial: bool) -> None:
-        """Reserve the nodes of hosts (or, on shared hosts when allowed, nodes) that have no actor."""
+        """Reserve the nodes of hosts (or, on shared hosts when allowed, nodes) that have no actor. A
+        node whose raylet refuses connections is left out: the node table lists a killed node as alive
+        until Ray's health checks fail, and a bundle pinned there would never be placed."""
         from ray.util.placement_group import NODE_ID_LABEL_KEY, placement_group
 
+        taken = {s.node for s in self.slots}
+        nodes = [n for n in nodes if n["NodeID"] in taken or _answers((n["NodeManagerAddress"], n["NodeManagerPort"]))]
+        machines = self._machines(nodes)
+        for slot in self.slots:  # a lone first node's identity is known once a second node joins
+            slot.machine = machines.get(slot.node, slot.machine)
         by_host: dict[str, list[dict]] = collections.defaultdict(list)
         for n in nodes:
-            by_host[n["NodeManagerAddress"]].append(n)
+            by_host[machines[n["NodeID"]]].append(n)
         taken_nodes = {s.node for s in self.slots}
-        taken_hosts = {s.host for s in self.slots}
+        taken_hosts = {s.machine for s in self.slots}
         chosen: list[tuple[dict, bool]] = []
-        for host, members in sorted(by_host.items()):
+        for machine, members in sorted(by_host.items()):
             shared = len(members) > 1
+            host = " and ".join(sorted({n["NodeManagerAddress"] for n in members}))
             if shared and initial:
                 print(
-                    f"aobench: ray: warning: host {host} runs {len(members)} Ray nodes, which time each other; "
+                    f"aobench: ray: warning: the machine at {host} runs {len(members)} Ray nodes, which time each other; "
                     + (
                         "timing there anyway (timing.shared_host: allow)"
                         if self.shared_host == "allow"
@@ -388,7 +510,7 @@ class RayExecutor:
                 )
             if shared and self.shared_host == "allow":
                 chosen += [(n, True) for n in members if n["NodeID"] not in taken_nodes]
-            elif host not in taken_hosts:
+            elif machine not in taken_hosts:
                 chosen.append((max(members, key=lambda n: n["Resources"]["CPU"]), not shared))
         chosen = [(n, timed) for n, timed in chosen if n["NodeID"] not in self.refused]
         if initial and not any(timed for _, timed in chosen):
@@ -401,6 +523,7 @@ class RayExecutor:
                 n["NodeID"],
                 host=n["NodeManagerAddress"],
                 hostname=n.get("NodeManagerHostname"),
+                machine=machines[n["NodeID"]],
                 cpus=int(n["Resources"]["CPU"]),
                 gpus=int(n["Resources"].get("GPU", 0)),
             )
@@ -431,6 +554,8 @@ class RayExecutor:
             slot = _Slot(
                 n["NodeID"],
                 n["NodeManagerAddress"],
+                int(n["NodeManagerPort"]),
+                machines[n["NodeID"]],
                 int(n["Resources"]["CPU"]),
                 1 if n["Resources"].get("GPU", 0) >= 1 else 0,
                 timed,
@@ -503,7 +628,7 @@ class RayExecutor:
         self.cluster["nodes"].append({"node": node, "actor": False, **fields})
 
     def _drop(self, slot: _Slot, refuse: bool = False) -> None:
-        if slot.actor is not None:
+        if slot.actor is not None and not self.head_lost:
             self.ray.kill(slot.actor, no_restart=True)
         if slot in self.slots:
             self.slots.remove(slot)
@@ -519,14 +644,12 @@ class RayExecutor:
         alive = self._alive_nodes()
         ids = {n["NodeID"] for n in alive}
         for slot in [s for s in self.slots if s.node not in ids]:
-            print(
-                f"aobench: ray: node {slot.host} ({slot.node[:12]}) left the cluster; its tasks go elsewhere",
-                file=sys.stderr,
-            )
-            pending.extendleft(reversed([entry[1] for entry in slot.queue]))
+            moved = [entry[1] for entry in slot.queue]
+            self._event("node lost", slot, moved)
+            pending.extendleft(reversed(moved))
             slot.queue.clear()
-            self._drop(slot)
-            self._record(slot.node, alive=False)
+            self._drop(slot, refuse=True)  # not placed again, though the node table may list it a while
+            self._record(slot.node, alive=False, lost_at=time.time())
         self._place(alive, initial=False)
 
     # ------------------------------------------------------------ shipping
@@ -639,37 +762,45 @@ class RayExecutor:
         except ray.exceptions.RayTaskError as exc:  # the actor's own code raised: the task failed
             return item.job, "failed", f"the Ray worker raised {type(exc.cause).__name__}: {exc.cause}"
         except ray.exceptions.RayError as exc:  # the actor (or its node) died
-            self._lost(slot, pending)
-            if not was_running:
-                pending.appendleft(item)  # it never ran
-                return None
-            item.deaths.append(slot.host)
-            if len(item.deaths) >= DEATHS_TO_FAIL:
+            if was_running:
+                item.deaths.append(slot.host)
+            failed = len(item.deaths) >= DEATHS_TO_FAIL
+            # a task that never ran, or has not yet killed two actors, goes to a live actor, uncounted
+            self._lost(slot, pending, first=None if failed else item)
+            if failed:
                 return (
                     item.job,
                     "failed",
                     f"the Ray worker died during the task ({type(exc).__name__}) on {len(item.deaths)} actors "
                     f"({', '.join(item.deaths)})",
                 )
-            pending.appendleft(item)  # to a live actor; not yet a failure
             return None
         if status == "ok":
             self._take(entries)
             return item.job, "ok", result
         return item.job, "failed", result
 
-    def _lost(self, slot: _Slot, pending: collections.deque) -> None:
-        """An actor died: the tasks queued behind its task go back uncounted; it is replaced when its
-        node is alive, else dropped."""
-        pending.extendleft(reversed([e[1] for e in slot.queue]))
+    def _lost(self, slot: _Slot, pending: collections.deque, first: _Item | None = None, said: bool = True) -> None:
+        """An actor died (or was stopped, ``said`` False: a time limit, which its row tells): ``first``
+        and the tasks queued behind it go back to the head of ``pending``, uncounted. It is replaced when
+        its node is alive (its raylet answers and the node table has it), else dropped; either is an
+        event (:meth:`_event`), a lost node always."""
+        moved = ([first] if first is not None else []) + [e[1] for e in slot.queue]
+        pending.extendleft(reversed(moved))
         slot.queue.clear()
         if slot not in self.slots:
             return
-        if slot.node in {n["NodeID"] for n in self._alive_nodes()}:
+        raylet = _answers((slot.host, slot.port))
+        self._check_head()  # a lost head ends the run here: what follows waits on the GCS
+        if raylet and slot.node in {n["NodeID"] for n in self._alive_nodes()}:
+            if said:
+                self._event("actor died", slot, moved)
             self.ray.kill(slot.actor, no_restart=True)
             self._spawn(slot)
         else:
-            self._drop(slot)
+            self._event("node lost", slot, moved)
+            self._drop(slot, refuse=True)  # not placed again, though the node table may list it a while
+            self._record(slot.node, alive=False, lost_at=time.time())
 
     def _expire(self, pending: collections.deque):
         now = time.monotonic()
@@ -679,11 +810,19 @@ class RayExecutor:
             elif slot.queue and slot.queue[0][2] <= now:
                 _ref, item, _ = slot.queue.popleft()
                 limit = item.task.time_limit_s
-                self._lost(slot, pending)  # the actor is stopped and replaced; the task is abandoned
+                self._lost(slot, pending, said=False)  # the actor is stopped and replaced; the task is abandoned
                 yield item.job, "timeout", f"exceeded the task time limit of {limit:g} s; the Ray worker was stopped"
 
     def close(self) -> None:
+        """Stop the actors, free the nodes and leave a local instance started here; once (a second call
+        would have Ray start a local instance again: its API calls start one when none is connected)."""
+        if self.closed:
+            return
+        self.closed = True
         ray = self.ray
+        if self.head_lost:  # every call below waits on the GCS (module docstring, "A lost head")
+            self.slots, self.groups = [], []
+            return
         actors = [s.actor for s in self.slots if s.actor is not None]
         try:
             ray.wait([a.close.remote() for a in actors], num_returns=len(actors), timeout=5)

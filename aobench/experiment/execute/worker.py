@@ -28,7 +28,7 @@ import numpy as np
 
 from aobench.experiment.execute.task import ReferenceOutcome, ReferenceTask, RunMeta, RunOutcome, RunTask
 from aobench.experiment.store import ArtifactStore
-from aobench.gbuffer import GBuffer
+from aobench.gbuffer import GBuffer, read_only
 from aobench.timing import CalibrationKernel, choose_clock, timed_loop, timing_stats
 
 if TYPE_CHECKING:
@@ -271,7 +271,9 @@ class Worker:
             raise TaskError(
                 "the previous frame's G-buffer has no view_depth channel (the history's reprojection needs it)"
             )
-        return History(previous.arrays["accessibility"], g.view_depth, cam)
+        # read-only as the G-buffer is (docs/plugins.md, "Inputs are read-only"): the stored output is
+        # the history of this frame and the score of the previous one
+        return History(read_only(previous.arrays["accessibility"]), g.view_depth, cam)
 
     def _instance(self, name: str):
         cls = self.registry.get(name)
@@ -371,10 +373,13 @@ def worker_main(conn, store_root: str, plugin_paths: list[str]) -> None:
 
 
 def run_safely(worker: Worker, task) -> tuple[str, Any]:
-    """("ok", outcome), or ("error", text) naming the exception and where it was raised."""
+    """("ok", outcome), or ("error", text) naming the exception and where it was raised (a MethodError
+    names the method and the place in its own code already: its text as it is)."""
+    from aobench.errors import MethodError
+
     try:
         return "ok", worker.run(task)
-    except TaskError as exc:
+    except (TaskError, MethodError) as exc:
         return "error", str(exc)
     except Exception as exc:
         tb = traceback.extract_tb(exc.__traceback__)[-1]

@@ -22,9 +22,10 @@ from aobench.experiment.plan.jobs import GBufferJob, MethodJob, Plan, ReferenceJ
 from aobench.experiment.plan.schema import ExperimentFile, MethodSpec, SceneEntry
 from aobench.experiment.plan.settings import MethodSettings, method_settings, methods_record
 from aobench.experiment.store import ArtifactStore, content_key
+from aobench.fileio import check_output_path
 from aobench.gbuffer import CHANNELS
 from aobench.provenance import machine, versions
-from aobench.runtime.mitsuba_variant import VARIANT_ENV
+from aobench.runtime.mitsuba_variant import VARIANT_ENV, check_forced_variant
 from aobench.scene import load_scene, parse_yaml
 
 if TYPE_CHECKING:
@@ -84,6 +85,9 @@ def _make_plan(source, out, renderer_of: Callable[[], str], methods) -> Plan:
     from aobench.methods import discover
 
     spec, path = load_experiment(source)
+    # a forced Mitsuba variant this build lacks, or one aobench cannot run, is one error before any
+    # work, not a failure in every row (docs/cli.md, "Errors in input")
+    check_forced_variant()
     if methods is not None:
         spec = spec.model_copy(update={"methods": [MethodSpec.model_validate(m) for m in methods]})
     label = str(path) if path else "<experiment>"
@@ -99,7 +103,11 @@ def _make_plan(source, out, renderer_of: Callable[[], str], methods) -> Plan:
     primary = by_definition[definitions[0]]
     heightfield = spec.reference.heightfield.enabled and any(cls.backend == "gl" for cls, _ in primary)
     views = _views(spec, base, label)
-    output = Path(out) if out is not None else (base / spec.output)
+    # refused as every verb's output path is: empty, or inside a store (docs/cli.md, "Errors in input")
+    if out is not None:
+        output = check_output_path(out, "out")
+    else:
+        output = check_output_path(spec.output, f"{label}: output", base)
     store = ArtifactStore(output / ".store")
     problem = _unwritable(output)
     if problem:
@@ -176,6 +184,9 @@ def _entry_views(entry: SceneEntry, base: Path, where: str, seen: dict[str, tupl
     scene_path = entry.scene_file(base, where)  # a path or a shipped name (docs/scenes.md, "Scene files")
     # cameras and the content hash are all a plan needs; the worker builds the geometry
     scene = load_scene(scene_path, geometry=False)
+    if entry.cameras is not None and not entry.cameras:
+        # an empty list selects nothing; leaving the key out selects every camera
+        raise ConfigError(f"{where}.cameras: the list is empty (leave cameras out for every camera of the scene)")
     names = entry.cameras or [c.name for c in scene.cameras]
     views = []
     for j, name in enumerate(names):

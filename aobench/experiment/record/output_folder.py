@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
+from aobench.fileio import writing
 
 EXIT_INTERRUPTED = 130
 DEFAULT_OUTPUT = "results"  # an experiment file's output: key when it has none (README, "Experiment files")
@@ -67,10 +68,11 @@ def output_lock(output: Path):
                 f"{output} is in use by another aobench run ({holder}); wait for it to finish or give "
                 "another --out (two runs on one machine would time each other)"
             ) from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"pid {os.getpid()} since {datetime.now(timezone.utc).isoformat(timespec='seconds')}")
-        fh.flush()
+        with writing(path):  # a full disk: the message names the lock file
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()} since {datetime.now(timezone.utc).isoformat(timespec='seconds')}")
+            fh.flush()
         yield
     finally:
         fh.close()
@@ -104,3 +106,83 @@ def stop_on_sigterm():
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+class RunSignals:
+    """How SIGINT and SIGTERM stop a run (docs/experiments.md, "Interrupts"). While the run's tasks
+    execute, the first signal raises (KeyboardInterrupt, or Stop for SIGTERM) wherever the run is;
+    while the run folder is made and while it is finished (rows, results table, manifest), and after
+    that first signal, a signal is only noted, so the folder is always made and finished whole: a
+    second Ctrl-C, which an impatient user gives, would otherwise escape as a bare KeyboardInterrupt
+    and leave the folder marked ``running``. Held when installed; :meth:`release` raises a signal
+    noted while held. Outside the main thread (``aobench.run`` from a thread) no signal reaches this
+    code and nothing is installed."""
+
+    def __init__(self) -> None:
+        self.held = True
+        self.noted: list[int] = []
+
+    def hold(self) -> None:
+        self.held = True
+
+    def release(self) -> None:
+        """Let the next signal raise; raise now the first one noted while held."""
+        noted, self.noted = self.noted, []
+        if noted:
+            self._raise(noted[0])
+        self.held = False
+
+    def _handle(self, signum, frame) -> None:
+        if self.held:
+            self.noted.append(signum)
+            return
+        self._raise(signum)
+
+    def _raise(self, signum: int) -> None:
+        import signal
+
+        self.held = True  # before raising: a signal right after this one is noted
+        raise KeyboardInterrupt if signum == signal.SIGINT else Stop()
+
+    @contextmanager
+    def installed(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        previous = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for s, handler in previous.items():  # None: a handler not set from Python, which cannot be put back
+                signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+
+
+@contextmanager
+def children_without_ctrl_c():
+    """Child processes started inside do not take the terminal's Ctrl-C. The terminal sends SIGINT to
+    its whole foreground process group, so a worker still importing aobench (before it can ignore the
+    signal) would print its own KeyboardInterrupt traceback beside the runner's message; the runner
+    stops its workers itself (docs/experiments.md, "Interrupts"). SIGINT is blocked in this thread
+    while the child is made, and a blocked signal stays blocked in the child across fork and exec
+    (POSIX: sigprocmask(2), execve(2)), so the child never takes it. In the main thread a SIGINT or
+    SIGTERM that arrives meanwhile is kept from raising inside the start, which would leave the child
+    running with no handle on it to stop it, and raised once the start is done, not lost."""
+    import signal
+    import threading
+
+    noted: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, lambda signum, frame: noted.append(signum)) for s in held} if main else {}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # runs the handler of a SIGINT held meanwhile
+        for s, handler in previous.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        for s in dict.fromkeys(noted):  # each signal once, in the order they came
+            signal.raise_signal(s)

@@ -109,7 +109,7 @@ def _output(source: Path, raw: bytes, out: str | Path | None) -> Path | None:
     from aobench.yamlio import load_yaml
 
     try:
-        data = load_yaml(raw.decode("utf-8", errors="replace"))
+        data = load_yaml(raw)  # the bytes, as strictly as the planner reads them (UTF-8 only)
     except Exception:  # any YAML error: the planner reports it
         return None
     output = data.get("output", DEFAULT_OUTPUT) if isinstance(data, dict) else None
