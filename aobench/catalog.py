@@ -1,4 +1,4 @@
-"""The shipped scene and experiment files, found by name (README "Scene files": names and paths).
+"""The shipped scene and experiment files, found by name (docs/scenes.md, "Names and paths").
 
 A checkout (an editable install) keeps them at the repository root, in scenes/ (meshes in
 scenes/meshes/) and experiments/; a wheel carries the same folders inside the package as
@@ -50,7 +50,7 @@ def find(
 ) -> tuple[Path, bool]:
     """Resolve a path or a shipped name; the file and whether it was found by name.
 
-    The order (README "Scene files"): a file that exists at ``base / ref`` (base: the current folder)
+    The order (docs/scenes.md, "Scene files"): a file that exists at ``base / ref`` (base: the current folder)
     wins; a ``ref`` ending in .yaml or .yml or holding a / is a path even when missing (so is every
     ``ref`` when not ``by_name``), returned for its reader to report; otherwise a shipped name;
     otherwise one error that lists the shipped names.

@@ -1,4 +1,4 @@
-"""The AO definition every method estimates (README "The AO definition and the ground truth"): radius, falloff and weighting.
+"""The AO definition every method estimates (docs/definition.md, "The AO definition and the ground truth"): radius, falloff and weighting.
 
     A(x) = 1 - (1/Z) * integral over the hemisphere of V(x,w) * W(d(x,w)) * k(w) dw
 
@@ -42,7 +42,7 @@ DEFAULT_RADIUS = 1.0
 DEFAULT_FALLOFF: Falloff = "linear"
 DEFAULT_WEIGHTING: Weighting = "uniform"
 
-# The path-traced reference's default stopping rule (README "The AO definition and the ground truth"):
+# The path-traced reference's default stopping rule (docs/definition.md, "The AO definition and the ground truth"):
 # a mean standard error over hit pixels of at most 0.002, or 16384 samples per pixel.
 DEFAULT_TARGET_STDERR = 0.002
 DEFAULT_MAX_SPP = 16384

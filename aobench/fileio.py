@@ -1,6 +1,6 @@
 """Writing files whole or not at all: to a temporary name beside the target, then renamed into place.
 
-Also the check every verb makes of its output path before it does any work (README, "Command
+Also the check every verb makes of its output path before it does any work (docs/cli.md, "Command
 line"), the one message for a write that fails for want of space or permission, and the checks of
 the names that become folder names (scene, camera, experiment) and of paths built from them.
 """
@@ -114,7 +114,7 @@ def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
 
 
 STORE_FOLDER = ".store"
-"""The content-addressed store's folder inside an output folder (docs/experiments.md, "The store")."""
+"""The content-addressed store's folder inside an output folder (docs/experiments.md, "Skipping what a scene does not need")."""
 
 
 def check_output_path(

@@ -1,4 +1,4 @@
-"""JSON Schemas of the two YAML formats, from their pydantic models (README, "Editor support").
+"""JSON Schemas of the two YAML formats, from their pydantic models (docs/scenes.md, "Editor support").
 
 ``aobench schema experiment|scene`` prints them; the same text is committed as
 ``schemas/<kind>.schema.json`` and shipped beside the scenes, so the shipped YAML files' first line,

@@ -8,7 +8,7 @@ texels around it (bilinear taps) are all hit with a view depth within ``DEPTH_TO
 of the point's own depth in frame k-1: a point hidden in frame k-1, or one whose taps straddle a
 depth edge, is a disocclusion.
 
-The metrics (README, "Per-path metrics"), over the frames of one path in order:
+The metrics (docs/metrics.md, "Per-path metrics"), over the frames of one path in order:
 
 - ``flicker``: the mean over consecutive frame pairs of the mean absolute change of the error image
   (method - reference) after reprojection, over pixels visible in both frames and scored in both;

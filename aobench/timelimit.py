@@ -1,4 +1,4 @@
-"""Running a method's work under a time limit (`--time-limit`, README "Command line").
+"""Running a method's work under a time limit (`--time-limit`, docs/cli.md, "Command line").
 
 A method may hang in Python (a sleep, a loop) or inside a GL call that never returns (a shader that
 loops forever on llvmpipe). A signal handler (SIGALRM) runs only between Python bytecodes, so it

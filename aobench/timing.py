@@ -1,4 +1,4 @@
-"""The timing protocol (README, "Timing"): which clock, how many repeats, and how sure we are.
+"""The timing protocol (docs/timing.md, "Timing"): which clock, how many repeats, and how sure we are.
 
 Each timed task runs ``repeats`` timed repetitions after its warm-up, then keeps repeating until
 the 95% bootstrap interval of the median is narrower than ``rel_ci`` of the median on each side,

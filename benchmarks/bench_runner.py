@@ -7,11 +7,11 @@
 2. A fully cached rerun (the same command on the same output folder) as a fraction of the cold
    run's wall time, over `--rounds` reruns (median and minimum). Target at most 1%. Two kinds,
    interleaved: replayed (the default: the run's replay record checked and its entries copied,
-   README "A cached rerun is replayed") and planned (the record removed before each rerun, so the
+   docs/experiments.md, "A cached rerun is replayed") and planned (the record removed before each rerun, so the
    experiment is planned and every entry read from the store, checked and copied; the rerun writes
    the record again). Each rerun's manifest is checked to say which it was.
 Every run is `aobench run EXPERIMENT --out DIR --no-report --quiet` as a whole process (imports
-included; README, "Set-up: two commands"), timed by its wall clock and by its CPU time (user + sys,
+included; docs/measurements.md, "The default experiment: a cold run and its cached reruns"), timed by its wall clock and by its CPU time (user + sys,
 less sensitive to other load on the machine); the 1-minute load average is printed before and after
 each part. Python's byte code: where PYTHONDONTWRITEBYTECODE is set (and the checkout has no
 __pycache__), every run compiles the modules it imports again, so the reruns are timed both as the

@@ -11,7 +11,7 @@ of every sample; the per-direction tangent replaced by the image plane). Each is
 by round with the others (the order rotating, first calls discarded); the ratio to the floor is the median
 of the per-round ratios with its 95% bootstrap interval (aobench.timing.median_ci), beside min / min(floor),
 with the load average before and after. A method within 1.2x of its floor has the per-sample budget of the
-work that reads 1.2 here (README "Built-in methods").
+work that reads 1.2 here (docs/methods.md, "What one sample costs").
 
 Run with `python benchmarks/bench_sample_cost.py [--rounds N] [--resolution WxH]`.
 """

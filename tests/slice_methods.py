@@ -50,8 +50,8 @@ def sphere_top_scene():
 
 
 def floor_closed_form(camera, weighting):
-    """Closed form on the floor at distance s from the contact point (README, "The AO definition and
-    the ground truth"; README "The AO definition and the ground truth"), no falloff, R beyond the scene: with d = sqrt(s^2 + 1),
+    """Closed form on the floor at distance s from the contact point (docs/definition.md, "The AO definition and
+    the ground truth"; docs/definition.md, "The AO definition and the ground truth"), no falloff, R beyond the scene: with d = sqrt(s^2 + 1),
     uniform A = s / d, cosine A = 1 - 1 / d^3. Also the tested pixels: floor pixels whose ray passes
     the sphere by more than 0.1 (no silhouettes) with s < 3 (the sphere within 32 px, well inside
     the projected-radius clamp)."""

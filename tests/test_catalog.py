@@ -1,7 +1,7 @@
 """Shipped scenes and experiments by name, the vendored meshes, and a copy of the repository on its own.
 
 Expected values come from the repository's own files: scenes/*.yaml and experiments/*.yaml (the names),
-scenes/meshes/SOURCES.md (the hashes), and the resolution order in README "Scene files".
+scenes/meshes/SOURCES.md (the hashes), and the resolution order in docs/scenes.md, "Scene files".
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ cameras: [{name: main, eye: [0, 1, 5], target: [0, 0, 0], resolution: [8, 6]}]
 
 
 def one_error(capsys, argv: list[str]) -> str:
-    """Run the CLI, expect exit code 1 and one line on stderr (README "Errors in input"); that line."""
+    """Run the CLI, expect exit code 1 and one line on stderr (docs/cli.md, "Errors in input"); that line."""
     assert main(argv) == 1
     out, err = capsys.readouterr()
     assert out == "" and "Traceback" not in err
@@ -72,7 +72,7 @@ def test_a_name_finds_the_shipped_scene(tmp_path, monkeypatch, capsys):
 
 
 def test_a_file_that_exists_wins_over_a_shipped_name(tmp_path, monkeypatch, capsys):
-    # README "Scene files", order 1: a file called bunny in the current folder is that file
+    # docs/scenes.md, "Scene files", order 1: a file called bunny in the current folder is that file
     (tmp_path / "bunny").write_text(LOCAL_SCENE)
     monkeypatch.chdir(tmp_path)
     assert main(["scene", "bunny", "--json"]) == 0
@@ -105,14 +105,14 @@ def test_an_unknown_experiment_name_is_one_error_listing_the_shipped_names(tmp_p
 
 @pytest.mark.parametrize("ref", ["missing.yaml", "sub/bunny"])
 def test_a_missing_path_is_not_taken_for_a_name(tmp_path, monkeypatch, capsys, ref):
-    # README "Scene files", order 2: a .yaml ending or a / makes it a path, which the scene reader reports
+    # docs/scenes.md, "Scene files", order 2: a .yaml ending or a / makes it a path, which the scene reader reports
     monkeypatch.chdir(tmp_path)
     line = one_error(capsys, ["scene", ref])
     assert line.startswith(f"aobench: error: {ref}: cannot read") and "shipped" not in line
 
 
 def test_run_by_name_writes_under_the_current_folder(tmp_path, monkeypatch):
-    # README "Command line": a shipped experiment run by name writes to ./results unless --out
+    # docs/cli.md, "Command line": a shipped experiment run by name writes to ./results unless --out
     calls = []
     monkeypatch.setattr(aobench.experiment, "run", lambda source, out, **kw: calls.append((source, out)))
     monkeypatch.chdir(tmp_path)

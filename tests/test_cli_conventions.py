@@ -1,4 +1,4 @@
-"""What users expect of a command line and of the Python API (README, "Command line" and "Python API"):
+"""What users expect of a command line and of the Python API (docs/cli.md, "Command line", "Python API"):
 --version, help on every argument, results alone on stdout, --quiet, NO_COLOR, the report and the progress
 bar from aobench.run, aobench.load, and aobench.run from a script without a main guard."""
 
@@ -82,7 +82,7 @@ def test_every_argument_of_every_verb_has_help():
     missing = [f"{verb}: {arg}" for verb, arg, text in seen if not (text and text.strip())]
     assert not missing, missing
     verbs = {verb for verb, arg, _ in seen if arg == "(the verb)"}
-    # README "Command line": every verb of the table, and the schema verb
+    # docs/cli.md, "Command line": every verb of the table, and the schema verb
     expected = ("run", "stress", "report", "scene", "list", "new-method", "check-method", "preview", "render")
     assert {f"aobench {v}" for v in (*expected, "reference", "schema")} <= verbs
 

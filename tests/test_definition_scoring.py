@@ -1,4 +1,4 @@
-"""Scoring against the right reference (README): a method that estimates another AO definition is
+"""Scoring against the right reference (docs/metrics.md): a method that estimates another AO definition is
 also scored against that definition's reference; an obscurance method also after the best power
 remap A' = A^p."""
 
@@ -62,7 +62,7 @@ def test_native_and_calibrated_scores(tmp_path):
 
 
 def test_the_error_decomposition_is_that_of_the_stored_images(tmp_path):
-    """Every GL row is also scored against the view's height-field reference (README, "Error
+    """Every GL row is also scored against the view's height-field reference (docs/metrics.md, "Error
     decomposition"); recomputed here from the run folder's own images (the method's, the path-traced
     reference, images/<view>/heightfield.npz), the numbers agree; the path tracer gets none."""
     from aobench.metrics import HEIGHTFIELD_COLUMNS, heightfield_metrics

@@ -1,4 +1,4 @@
-"""A camera that sees nothing gives an all-background result (README, "Conventions"), never a
+"""A camera that sees nothing gives an all-background result (docs/cli.md, "Conventions"), never a
 traceback: the G-buffer, `aobench render` and `aobench preview`.
 
 The scene puts every triangle behind the camera (it looks away from them), so the hit mask is known
@@ -54,7 +54,7 @@ def test_render_of_an_empty_view_writes_all_background_and_warns(away_file, tmp_
     assert err.count("aobench: warning: camera 'main' of scene 'away' sees no geometry: every pixel is background") == 2
     with np.load(npz) as data:
         a = data["accessibility"]
-    assert a.shape == (12, 16) and np.isnan(a).all()  # NaN is background (README, "Conventions")
+    assert a.shape == (12, 16) and np.isnan(a).all()  # NaN is background (docs/cli.md, "Conventions")
     assert (iio.imread(png)[..., 3] == 0).all()  # alpha 0 on background
 
 

@@ -13,7 +13,7 @@ from tests.imagetools import edge_pixels
 
 @pytest.mark.parametrize("name", ["sphere_on_plane", "bunny", "cornell"])
 def test_gbuffer_matches_mitsuba_primary_hits(ctx, scene_dir, name):
-    """Rasterized and ray-traced pixel centres see the same surface point (README "Set-up").
+    """Rasterized and ray-traced pixel centres see the same surface point (docs/cli.md, "Conventions").
 
     Reference: Mitsuba 3's own ray tracing through its perspective sensor at pixel centres, an
     independent renderer. On interior pixels view depth agrees to 1e-4 relative and normals to

@@ -154,7 +154,7 @@ def test_terrain_seen_from_above_matches_the_path_traced_reference(ctx, scene_di
     holds every occluder and the two references must agree within their noise (independent seeds).
     The field of view is narrowed until a mesh cell (20 / 192 units) spans 4.9 and 7.3 pixels:
     the buffer then resolves the mesh's facets, whose edges the joined surface follows to within a
-    pixel (at 2.4 pixels a cell the mean error is still +3e-3, README). Measured: 99.94% and 100%
+    pixel (at 2.4 pixels a cell the mean error is still +3e-3, docs/definition.md, "Known limits"). Measured: 99.94% and 100%
     of pixels within 4 standard errors, mean z +0.84 and +1.07."""
     scene = load_scene(scene_dir / "terrain.yaml")
     cam = dataclasses.replace(scene.camera("top"), resolution=(size, size), fov_y=fov_y)

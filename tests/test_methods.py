@@ -500,7 +500,7 @@ void main() {
 
 
 def test_cli_render_refuses_an_infinite_radius_in_one_message(tmp_path, capsys, scene_dir):
-    """The README's example declaration, radius in (0, inf) as a #define: `inf` used to pass validation
+    """The example declaration of docs/plugins.md, "A method folder", radius in (0, inf) as a #define: `inf` used to pass validation
     and reach the shader as `#define RADIUS inf`, which no GLSL compiler reads (a traceback)."""
     declared = "range=(0, float('inf')), exclusive_min=True, from_definition='radius'"
     radius = f"(Param('radius', float, None, 'AO radius', {declared}),)"
@@ -530,7 +530,7 @@ void main() {
 
 
 def test_gbuffer_samplers_filter_nearest_and_clamp_to_edge(tmp_path, ctx):
-    """The sampler state README "Methods as plugins" documents, seen from a shader."""
+    """The sampler state docs/plugins.md, "Methods as plugins" documents, seen from a shader."""
     from aobench.methods import render
 
     cls = _gl_plugin(tmp_path, "sampler_state", SAMPLER_SHADER)

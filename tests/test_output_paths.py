@@ -1,5 +1,5 @@
 """Output paths: every verb refuses a folder it cannot write before doing any work; a full disk is one
-message naming the path; written files get the mode open() gives them (README, "Command line").
+message naming the path; written files get the mode open() gives them (docs/cli.md, "Command line").
 
 Read-only folders and full disks are real: a tmpfs mounted read-only or filled up (root can write into
 a folder of mode 0555, so a chmod alone would prove nothing there). Without the right to mount, a

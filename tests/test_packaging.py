@@ -1,5 +1,5 @@
 """A normal (non-editable) install ships everything: built-in methods as `aobench_methods`, shaders, templates,
-and the shipped scenes, their meshes and the experiments (README "Layout")."""
+and the shipped scenes, their meshes and the experiments (docs/architecture.md, "Layout")."""
 
 from __future__ import annotations
 

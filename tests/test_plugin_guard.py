@@ -1,6 +1,6 @@
 """Plugins that exit or hang while being imported are reported as broken by name, and the rest keep
 working: discovery vets each external plugin in a child interpreter under a time limit first
-(aobench/methods/registry.py; README, "Methods as plugins")."""
+(aobench/methods/registry.py; docs/plugins.md, "Methods as plugins")."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ executor's images bit for bit and its metrics, both nodes run tasks, each worker
 (no shared filesystem), failures are rows, and a node lost mid-run costs no row.
 
 The nodes of a test cluster share this host, so the experiments say ``timing: {shared_host: allow}``
-(README, "Ray").
+(docs/ray.md, "Ray").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The README's hand-made cluster recipe, run as written (README, "Ray", Recipes): ``ray start --head``,
+"""The hand-made cluster recipe of docs/ray.md, run as written (docs/ray.md, "Recipes"): ``ray start --head``,
 ``ray start --address`` for a second node, then ``aobench run ... --executor ray --address HEAD:PORT``.
 The run must use both nodes and give the local executor's images bit for bit.
 
@@ -33,7 +33,7 @@ EXPERIMENT = {
     "scenes": [{"name": "sphere_on_plane", "cameras": ["main"], "resolution": [32, 24]}],
     "reference": {"target_stderr": 0.02, "max_spp": 64},
     "methods": [{"name": "hbao", "params": {"directions": [4, 8], "steps": 4}}, "ssao"],
-    # both nodes share this host, so timing there must be allowed (README, "Ray")
+    # both nodes share this host, so timing there must be allowed (docs/ray.md, "Ray")
     "timing": {"warmup": 0, "repeats": 1, "max_repeats": 1, "shared_host": "allow"},
 }
 
@@ -115,7 +115,7 @@ def test_the_readme_hand_made_cluster_recipe(tmp_path, short_tmp):
     )
     nodes = [head]
     try:
-        # the head prints the line the README's second command is: ray start --address='IP:PORT'
+        # the head prints the line the second command of docs/ray.md, "Recipes", is: ray start --address='IP:PORT'
         address = _wait_for(tmp_path / "head.log", r"ray start --address='([^']+)'", head).group(1)
         assert address.endswith(f":{port}")
         _wait_for(tmp_path / "head.log", r"Ray runtime started", head)

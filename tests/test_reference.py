@@ -1,4 +1,4 @@
-"""The ground-truth integrator against closed forms (README "The AO definition and the ground truth"), against Mitsuba's own path
+"""The ground-truth integrator against closed forms (docs/definition.md, "The AO definition and the ground truth"), against Mitsuba's own path
 tracer, and the statistics of its hemisphere sampling."""
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ def dome_scene():
     ],
 )
 def test_floor_under_a_dome(dome_scene, falloff, radius, expected, weighting):
-    """README "The AO definition and the ground truth": at the centre of the floor under a dome of radius r < R, every direction
+    """docs/definition.md, "The AO definition and the ground truth": at the centre of the floor under a dome of radius r < R, every direction
     hits at distance r, so A = 1 - W(r), for either weighting."""
     definition = AODefinition(radius, falloff, weighting)
     r = trace_reference(dome_scene, dome_scene.camera(), definition, target_stderr=0.001)
@@ -185,7 +185,7 @@ def _floor_pixels(camera, sphere_radius=1.0, margin=0.05):
 
 @pytest.mark.parametrize("weighting", WEIGHTINGS)
 def test_floor_beside_a_sphere(sphere_scene, weighting):
-    """README "The AO definition and the ground truth": a floor point at distance s from the contact point of a sphere of radius r,
+    """docs/definition.md, "The AO definition and the ground truth": a floor point at distance s from the contact point of a sphere of radius r,
     no falloff, R beyond the scene: with d = sqrt(s^2 + r^2), uniform A = s/d, cosine A = 1 - (r/d)^3
     (the solid angle and the projected solid angle of the sphere's tangent cone)."""
     cam = sphere_scene.camera()
@@ -213,7 +213,7 @@ def _white_sky_scene(scene, camera):
 def _path_traced_cosine_ao(ms, camera, spp=4096, batch=512):
     """Mitsuba's `path` integrator (max_depth 2) in a constant environment of radiance 1 with white
     two-sided diffuse surfaces, driven with the same pixel-centre rays: its radiance is the
-    cosine-weighted accessibility with no falloff and infinite R (README "The AO definition and the ground truth"). Per-pixel mean
+    cosine-weighted accessibility with no falloff and infinite R (docs/definition.md, "The AO definition and the ground truth"). Per-pixel mean
     and standard error of its independent samples."""
     import drjit as dr
     import mitsuba as mi
@@ -459,7 +459,7 @@ def test_a_huge_open_floor_reads_one(size):
     assert np.all(r.accessibility[r.mask] == 1.0)
 
 
-# ---------------------------------------------------------------- the AO ray offset (README: "The AO definition and the ground truth")
+# ---------------------------------------------------------------- the AO ray offset (docs/definition.md, "The AO definition and the ground truth")
 
 
 def _crossing_occlusion(a, lo, hi, radius):

@@ -1,4 +1,4 @@
-"""A cached rerun's replay (aobench/experiment/record/replay.py; README, "Cache").
+"""A cached rerun's replay (aobench/experiment/record/replay.py; docs/experiments.md, "A cached rerun is replayed").
 
 The reference for every replayed run folder is the run folder a planned cached rerun of the same
 command writes (aobench.experiment.runner.plan_and_run, which never replays): the replay must write the same
@@ -179,7 +179,7 @@ def test_a_changed_input_is_not_replayed(cold, change):
         assert replay(path) is None
     finally:
         undo()
-        # a damaged entry is removed by the store when read (README, "Cache"): put the store back
+        # a damaged entry is removed by the store when read (docs/experiments.md, "The cache heals"): put the store back
         shutil.rmtree(out / ".store")
         shutil.copytree(out.parent / "store-before", out / ".store")
         shutil.rmtree(out.parent / "store-before")
@@ -210,7 +210,7 @@ def test_other_commands_environments_and_versions_are_not_replayed(cold, monkeyp
 
 def test_a_new_file_beside_a_bare_scene_name_is_not_replayed(tmp_path):
     """A bare name resolves to a shipped scene only while no file of that name sits beside the
-    experiment (README "Scene files"), so such a file appearing changes the plan."""
+    experiment (docs/scenes.md, "Scene files"), so such a file appearing changes the plan."""
     path = tmp_path / "exp.yaml"
     path.write_text(
         "name: bare\nscenes: [groove]\nreference: {target_stderr: 0.02, max_spp: 32}\n"
@@ -347,7 +347,7 @@ def test_a_dry_run_says_whether_the_run_would_be_replayed(cold, capsys):
 
 def test_a_replay_stopped_midway_keeps_its_folder_marked_interrupted(cold, monkeypatch):
     """Ctrl-C while a replay copies (here: raised by its 5th file write) leaves the run folder with a
-    manifest saying interrupted and exit code 130, as a planned run's (README "Interrupts")."""
+    manifest saying interrupted and exit code 130, as a planned run's (docs/experiments.md, "Interrupts")."""
     from aobench.experiment.record import replay as replay_module
     from aobench.experiment.record.output_folder import RunInterrupted
 

@@ -322,7 +322,7 @@ def test_sweep_data_is_the_mean_and_spread_over_seeds(tiny):
         for r in rows:
             jitter = r["line"].split("=")[1]
             sel = hbao[(hbao["param_jitter"] == jitter) & (hbao["param_directions"] == float(r["x"]))]["rmse"]
-            # the seed has no effect without jitter, so it is planned once there (README "Timing")
+            # the seed has no effect without jitter, so it is planned once there (docs/timing.md, "Timing")
             assert int(r["seeds"]) == len(sel) == (1 if jitter == "none" else 2)
             assert float(r["rmse_mean"]) == pytest.approx(sel.mean(), rel=1e-12)
             assert float(r["rmse_min"]) == sel.min() and float(r["rmse_max"]) == sel.max()
@@ -667,7 +667,7 @@ def test_a_corrupt_manifest_is_a_clear_message(tiny, tmp_path, capsys):
 
 
 def test_a_run_folder_reports_with_no_plugin_and_no_experiment_file(tmp_path):
-    """The report reads a run folder through its contract only (README, "The run folder"): a run
+    """The report reads a run folder through its contract only (docs/experiments.md, "The run folder"): a run
     made with a plugin that is then deleted, from an experiment file that is then deleted, still
     reports in a fresh interpreter, which imports no module of the planner or of the methods."""
     plugins = tmp_path / "plugins"

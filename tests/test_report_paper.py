@@ -428,7 +428,7 @@ def test_the_report_says_each_step(synthetic, tmp_path):
 
 
 def test_a_run_report_draws_its_figures_without_matplotlib(synthetic, tmp_path):
-    """The run report's plots and grids are SVG written by aobench.report.chart (README "Reports",
+    """The run report's plots and grids are SVG written by aobench.report.chart (docs/reports.md,
     "Speed"): writing one imports no matplotlib (only the tuning and temporal sections still do)."""
     run_dir, _files = synthetic
     script = (

@@ -209,8 +209,8 @@ def test_results_table_and_manifest(first_run):
 
 
 def test_results_parquet_is_the_file_pandas_wrote(first_run, tmp_path):
-    """results.parquet and paths.parquet are written from Arrow arrays without pandas (README, "Set-up:
-    two commands": importing pandas was a sixth of a cached rerun). The reference is the writer before it, the
+    """results.parquet and paths.parquet are written from Arrow arrays without pandas (docs/measurements.md,
+    "The default experiment: a cold run and its cached reruns": importing pandas was a sixth of a cached rerun). The reference is the writer before it, the
     contract's pandas table through DataFrame.to_parquet(index=False): both files must hold the same schema,
     the pandas metadata included, and the same values, and pandas must read them back alike. Cases: the
     rows of a real run (its rows.jsonl), those with a row of missing values added (None and NaN in typed

@@ -44,7 +44,7 @@ def test_a_usable_libllvm_is_found_on_this_machine():
 
 
 def test_llvm_variant_is_selected_without_a_gpu():
-    # this machine and CI have no GPU: llvm_ad_rgb is the expected choice (README "The AO definition and the ground truth")
+    # this machine and CI have no GPU: llvm_ad_rgb is the expected choice (docs/definition.md, "The AO definition and the ground truth")
     assert mv.select_mitsuba_variant() in ("llvm_ad_rgb", "cuda_ad_rgb")
     assert llvm_major(os.environ["DRJIT_LIBLLVM_PATH"]) >= MIN_LLVM_MAJOR
 

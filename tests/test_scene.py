@@ -637,7 +637,7 @@ BAD = [
     ),
     ("unknown_shape", "objects:\n  - shape: torus\n" + GOOD_CAMERA, {}, ["{path}:2:", "objects[0]", "'torus'"]),
     ("top_level_list", "- shape: box\n- name: main\n", {}, ["mapping", "list"]),
-    # names become output file and folder names (README "Scene files"): letters, digits, _ . -, not . or ..
+    # names become output file and folder names (docs/scenes.md, "Scene files"): letters, digits, _ . -, not . or ..
     (
         "scene_name_climbs_out",
         "name: ../../../../x\n" + BOX + GOOD_CAMERA,
@@ -705,7 +705,7 @@ def test_resolution_limits_accepted(tmp_path, capsys, res):
 
 
 def test_missing_mesh_names_its_path(tmp_path, capsys):
-    # README "Errors in input": a scene naming an absent mesh fails with one message and its resolved path
+    # docs/cli.md, "Errors in input": a scene naming an absent mesh fails with one message and its resolved path
     path = tmp_path / "gone.yaml"
     path.write_text(mesh_scene("../meshes/absent.off"))
     rc, out, err = run_scene_cli(capsys, path)

@@ -1,6 +1,6 @@
 """Bad meshes and transforms fail when a scene is planned (load_scene(geometry=False), which
 `aobench run` uses), with one message naming the scene file, the object and the mesh file, before
-anything renders (README, "Scene files"); the check of a good mesh is kept by its content hash.
+anything renders (docs/scenes.md, "Scene files"); the check of a good mesh is kept by its content hash.
 
 Every bad input is written here by hand; each case says what is wrong with it.
 """

@@ -1,4 +1,4 @@
-"""The JSON Schemas of the YAML formats (aobench/schemas.py; README, "Editor support"): the committed files are
+"""The JSON Schemas of the YAML formats (aobench/schemas.py; docs/scenes.md, "Editor support"): the committed files are
 what `aobench schema` prints, every shipped YAML file names its schema on its first line and validates against
 it with an independent validator (the jsonschema package), and the schemas refuse what the loaders refuse."""
 
@@ -74,6 +74,6 @@ def test_the_schemas_refuse_what_the_loaders_refuse(schemas, kind, doc):
 
 
 def test_the_shorthands_validate(schemas):
-    """Bare scene and method names (README "Experiment files") are in the schema as in the loader."""
+    """Bare scene and method names (docs/experiments.md, "Experiment files") are in the schema as in the loader."""
     doc = {"name": "x", "scenes": ["bunny", {"name": "cornell", "resolution": [64, 48]}], "methods": ["hbao"]}
     jsonschema.Draft202012Validator(schemas["experiment"]).validate(doc)

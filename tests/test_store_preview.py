@@ -2,7 +2,7 @@
 arrays, and copied byte for byte into a run folder (a cached rerun encodes no image again).
 
 Expected pixels come from NumPy on the same array (grey = round(clip(A, 0, 1) x 255), alpha 0
-exactly where A is NaN: the README's "The run folder" preview), decoded from the PNG by Pillow."""
+exactly where A is NaN: docs/experiments.md, "The run folder": the preview), decoded from the PNG by Pillow."""
 
 from __future__ import annotations
 

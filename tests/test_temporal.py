@@ -1,5 +1,5 @@
 """Time as an axis: camera paths in scene files, spatiotemporal jitter, the temporal post pass, per-path
-metrics, and the runner's per-frame cache (README "Scene files: camera paths", "Post passes", "Per-path
+metrics, and the runner's per-frame cache (docs/scenes.md, "Scene files: camera paths"; docs/methods.md, "Post passes"; docs/metrics.md, "Per-path
 metrics").
 
 Expected values: closed forms (a straight line between two keys, a circle of the orbit's radius), the

@@ -1,5 +1,5 @@
 """`--time-limit`: a method that runs past it is stopped, with one message naming it and exit code 1
-(aobench/timelimit.py; README, "Command line"). The method is a real plugin that sleeps in Python; the
+(aobench/timelimit.py; docs/cli.md, "Command line"). The method is a real plugin that sleeps in Python; the
 child process is killed, so where the work is stuck (Python or a GL call) does not matter."""
 
 from __future__ import annotations

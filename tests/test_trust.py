@@ -1,6 +1,6 @@
 """Regression tests for results you can trust: a bad run never poisons the cache, views never merge,
 names never lead outside the output folder, failures are never reported as success, and a run
-stops cleanly (README, "Experiment files": the cache, execution, the run folder, exit codes)."""
+stops cleanly (docs/experiments.md, "Experiment files": the cache, execution, the run folder, exit codes)."""
 
 from __future__ import annotations
 
@@ -294,7 +294,7 @@ def test_store_entries_and_run_folder_images_are_readable_by_others(tmp_path):
 
 
 def test_force_recomputes_every_entry_the_run_needs(tmp_path):
-    """--force recomputes G-buffers, references, method runs and scores (README, "Experiment files"):
+    """--force recomputes G-buffers, references, method runs and scores (docs/experiments.md, "Experiment files"):
     after a forced run every entry the plan names was written again, and the rows are the same."""
     spec = _spec(tmp_path)
     first, _ = run(spec, progress=False)

@@ -97,7 +97,7 @@ def _experiment(tmp_path: Path, tune_section: dict, fixed: dict | None = None, n
 
 def _oracle_rmse(path: Path, level: np.ndarray, views: list[str]) -> np.ndarray:
     """The mean over ``views`` of the RMSE of a constant ``level`` against each view's stored reference,
-    over the pixels hit in both the G-buffer and the reference (README "Metrics"), in NumPy."""
+    over the pixels hit in both the G-buffer and the reference (docs/metrics.md, "Metrics"), in NumPy."""
     plan = make_plan(path)
     total = np.zeros_like(level)
     for ref in plan.references:
@@ -372,7 +372,7 @@ def test_experiments_name_presets_resolved_at_plan_time(tmp_path):
         make_plan({**base, "methods": [{"name": "hbao", "params": {"preset": "ultra"}}]})
 
 
-# The path tracer is the reference's own estimator (README "The AO definition and the ground truth"):
+# The path tracer is the reference's own estimator (docs/definition.md, "The AO definition and the ground truth"):
 # its settings are chosen by the error they reach, not tuned against its own output, so it has no presets.
 UNTUNED = {"pathtraced"}
 
@@ -384,7 +384,7 @@ def test_every_built_in_method_declares_low_medium_high_presets_that_resolve():
         for name, cls in registry.of_kind("method").items()
         if registry.origins[name].startswith("built-in") and name not in UNTUNED
     }
-    # the methods README "Built-in methods" documents, so the test cannot pass on an empty registry
+    # the methods docs/methods.md, "Built-in methods" documents, so the test cannot pass on an empty registry
     assert set(built_in) >= {"hbao", "gtao", "vbao", "ssao", "sao", "alchemy", "hbao_plus"}
     definition = AODefinition(radius=1.0, falloff="linear", weighting="uniform")
     for name, cls in built_in.items():

@@ -13,7 +13,7 @@ def shipped_scene_files(scene_dir: Path | None = None) -> list[Path]:
 
 
 def scene_file(ref: Path) -> Path:
-    """A scene argument: a file that exists, else a shipped scene's name (README "Scene files")."""
+    """A scene argument: a file that exists, else a shipped scene's name (docs/scenes.md, "Scene files")."""
     from aobench import catalog
 
     return catalog.find("scenes", ref)[0]

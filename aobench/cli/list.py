@@ -118,7 +118,7 @@ def cmd_list(args: argparse.Namespace) -> int:
         for p in m["params"]:
             t.add_row(p["name"], p["type"], p["default"], p["range"], p["meaning"])
         con.print(t)
-        for preset, values in m["presets"].items():  # README "Built-in methods", presets
+        for preset, values in m["presets"].items():  # docs/methods.md, "Built-in methods", presets
             con.print(f"  preset {preset}: " + ", ".join(f"{k} {v}" for k, v in values.items()))
     if not methods:
         con.print("no methods found")

@@ -73,7 +73,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         report_after_run(run_dir, progress)
     if not args.quiet:
         print_summary(result.table)
-        if result.replayed:  # README "A cached rerun is replayed"
+        if result.replayed:  # docs/experiments.md, "A cached rerun is replayed"
             print(f"replayed: all {result.rows} rows from the store, nothing planned or run (--force recomputes)")
     print(f"results: {run_dir / layout.RESULTS}")
     report = run_dir / layout.REPORT_HTML  # written above (aobench.report.report_run)

@@ -45,7 +45,7 @@ from aobench.results import (
 if TYPE_CHECKING:
     from aobench.experiment.execute.executor import Executor
 
-EXIT_FAILED_ROWS = 3  # `aobench run` completed, but some rows failed (README, "Exit codes")
+EXIT_FAILED_ROWS = 3  # `aobench run` completed, but some rows failed (docs/experiments.md, "Exit codes")
 
 
 # ---------------------------------------------------------------- tasks and rows
@@ -101,7 +101,7 @@ def run_task(job: MethodJob, plan: Plan, fresh_after: float | None) -> RunTask:
 
 def _waves(jobs: list[MethodJob]) -> list[list[MethodJob]]:
     """``jobs`` in rounds: a temporal frame runs in the round after its previous frame, whose stored
-    output it reads (README, "Post passes"), so no executor can start it first; plan order within each."""
+    output it reads (docs/methods.md, "Post passes"), so no executor can start it first; plan order within each."""
     rounds: dict[str, int] = {}
     waves: list[list[MethodJob]] = []
     for job in jobs:  # plan order puts a path's frames in order
@@ -177,7 +177,7 @@ def execute(
     store, one row per run: what the store holds intact is read back unless ``fresh_after`` is set
     (``--force``), a run whose reference or native reference failed is a failed row, and temporal frames run
     after the frames they read (``_waves``). ``aobench run`` and ``aobench tune`` both run their jobs here
-    (README, "Tuning": a trial is a run). ``run_dir``: copy each run's output there (the row's ``image``);
+    (docs/tuning.md, "Tuning": a trial is a run). ``run_dir``: copy each run's output there (the row's ``image``);
     ``on_row``: called with each row as it is made (the run folder's ``rows.jsonl``); ``done``: the
     Execution to fill, for a caller that keeps what finished when it is stopped; ``images``: the
     RunImages that copies (or, with no run folder, lists) each run's output, instead of one for ``run_dir``."""
@@ -292,7 +292,7 @@ def _run_folder(plan: Plan, force: bool, progress: bool, executor_name: str, add
         signals.release()  # a signal noted while the folder was made stops the run here
         if pool is None:  # the Ray executor's is made before the folder (_run)
             pool = _make_pool(plan, executor_name, address)
-        if getattr(pool, "cluster", None) is not None:  # the Ray cluster's nodes (README, "Ray")
+        if getattr(pool, "cluster", None) is not None:  # the Ray cluster's nodes (docs/ray.md, "Ray")
             manifest["cluster"] = pool.cluster
             write_manifest(run_dir, manifest)
         execute(plan, pool, plan.references, plan.runs, done, fresh_after=fresh_after, run_dir=run_dir,

@@ -7,8 +7,8 @@ written last and records the SHA-256 of the .npz and the .png, so an entry exist
 complete. Reading an entry checks
 it: a JSON that does not parse, a missing or truncated .npz, or one whose bytes no longer match
 their checksum (a bit flip, an edit in place) is reported on stderr, removed, and read as a miss,
-so the caller recomputes it; a damaged entry never crashes a run and is never used (README,
-"Cache"). Two workers finishing the same task write identical content; the last rename wins.
+so the caller recomputes it; a damaged entry never crashes a run and is never used (docs/experiments.md,
+"The cache heals"). Two workers finishing the same task write identical content; the last rename wins.
 
 ``reads``, when a dict, records every entry read intact (the SHA-256 of its JSON, which holds the
 checksums of its other files) and every presence check: what a cached rerun's replay record lists

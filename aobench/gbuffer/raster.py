@@ -180,7 +180,7 @@ class GBufferRenderer:
         if len(positions) == 0:
             # every triangle lies wholly outside the view (clip_huge_triangles dropped them all): nothing
             # to draw, and GL refuses an empty vertex buffer. The result is all background, as the
-            # reference's is for such a camera (README, "Conventions").
+            # reference's is for such a camera (docs/cli.md, "Conventions").
             empty = {c: np.full((h, w) if c == "view_depth" else (h, w, 3), np.nan, np.float32) for c in channels}
             return GBuffer(camera=camera, mask=np.zeros((h, w), bool), time_ms=0.0, **empty)
         prog = self._program(channels, camera.far / camera.near > LOG_DEPTH_ABOVE)

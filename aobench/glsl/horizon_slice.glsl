@@ -4,7 +4,7 @@
 // (both ways) lie in it, so angles measured in it are exact, not an orthographic approximation.
 // Angles are signed, measured from the view vector V (pixel to eye), positive on the side of the
 // screen step. The hemisphere of the normal n covers [gamma - pi/2, gamma + pi/2] in the slice,
-// gamma being the angle of n projected into the slice plane (README, "Built-in methods").
+// gamma being the angle of n projected into the slice plane (docs/methods.md, "gtao").
 // Needs prologue.glsl (AOB_PI, AOB_HALF_PI).
 
 struct AobSlice {
@@ -25,7 +25,7 @@ vec2 aob_slice_step(vec2 dir, float step_px, float step_jitter) {
 
 // The slice of screen direction `dir` (unit) at view position p (view vector v = normalize(-p)),
 // unit normal n, samples `step_px` apart scaled by the step jitter in [0.5, 1.5). The step is
-// snapped to whole texels, as HBAO's is (README, "Built-in methods"): every sample is a texel
+// snapped to whole texels, as HBAO's is (docs/methods.md, "hbao"): every sample is a texel
 // centre on one screen line through the pixel, so its reconstructed position matches its texel
 // and lies in the slice plane of the snapped direction.
 AobSlice aob_slice(vec2 dir, float step_px, float step_jitter, vec3 v, vec3 n) {

@@ -14,7 +14,7 @@ vec2 aob_jitter(ivec2 px) {
     return h.xy;
 #elif defined(JITTER_SPATIOTEMPORAL) && JITTER == JITTER_SPATIOTEMPORAL
     // the spatial hash, Cranley-Patterson rotated by frame along Roberts' R2 sequence (the
-    // reference's sampler, README "The AO definition and the ground truth"): each pixel's rotations and
+    // reference's sampler, docs/definition.md, "The AO definition and the ground truth"): each pixel's rotations and
     // step offsets over the frames are a low-discrepancy sequence, which temporal accumulation averages
     // (Jimenez et al. 2016 rotate GTAO's slices per frame likewise); frame 0 is the hash mode's pattern
     vec3 h = aob_pcg3d_unit(uvec3(px, uint(SEED)));

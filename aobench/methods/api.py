@@ -45,7 +45,7 @@ KINDS = ("method", "post")
 
 @dataclass(frozen=True)
 class Estimate:
-    """What a method's output converges to (README, "Built-in methods").
+    """What a method's output converges to (docs/methods.md, "Built-in methods").
 
     ``weighting`` and ``falloff`` of the AO definition it estimates at the experiment's radius,
     each None when it follows the experiment's own (the method reads it from the definition);

@@ -1,6 +1,6 @@
 """Method parameters, declared once: name, type, default, allowed range, one line of meaning.
 
-Validation, the `aobench list` table, the README's parameter tables and the experiment
+Validation, the `aobench list` table, the parameter tables of docs/methods.md and the experiment
 schema all read the same declaration, so they cannot disagree.
 """
 
@@ -30,16 +30,16 @@ class Param:
     bound strict, as for a radius > 0); ``choices`` lists the values of a str parameter.
 A float must be finite unless ``allow_inf`` admits +-inf (a range bound of inf is then
 reachable); NaN is always refused. A non-finite value would otherwise reach the shader as a
-``#define`` that no GLSL compiler reads as a number (README, "Methods as plugins").
+``#define`` that no GLSL compiler reads as a number (docs/plugins.md, "Methods as plugins").
     ``from_definition`` names a field of the AO definition (radius, falloff, weighting) that
     supplies the default, which is then None in the declaration; with ``definition_factor`` the
     default is that factor times the definition's radius, so a scene-unit default (SSAO's depth
-    bias) follows the radius and so the scene's scale (README, "Methods as plugins").
+    bias) follows the radius and so the scene's scale (docs/plugins.md, "Methods as plugins").
     ``scales_with_scene`` marks a float in scene units other than those taken from the
     definition: the stress suite's scale invariance multiplies it by the scene's scale.
     ``unused_when`` = (other parameter, value) declares that this one has no effect when the other
     has that value (HBAO's ``seed`` with ``jitter: none``): a plan then sets it to its default, so
-    settings that differ only there are rendered and timed once (README, "Experiment files").
+    settings that differ only there are rendered and timed once (docs/experiments.md, "Experiment files").
     """
 
     name: str
@@ -160,7 +160,7 @@ def resolve_params(
     return out
 
 
-PRESETS = ("low", "medium", "high")  # parameter sets for three time budgets (README "Built-in methods")
+PRESETS = ("low", "medium", "high")  # parameter sets for three time budgets (docs/methods.md, "Presets")
 PRESET_KEY = "preset"
 
 

@@ -8,7 +8,7 @@ draw several full-screen passes in a row (:meth:`PostPass.draws`: one set of ext
 per draw; each draw reads the previous one's output as ``u_source``), as a separable blur does.
 
 In an experiment, ``post: [{name: bilateral, params: {...}}]`` after a method makes a pipeline
-(README, "Post passes"): the method, then each pass in order, timed apart and together.
+(docs/methods.md, "Post passes"): the method, then each pass in order, timed apart and together.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class PostPass(GLScreenMethod):
 
     kind: ClassVar[str] = "post"
     # reads the previous frame's output of the same pipeline (Frame.history): the runner runs a path's
-    # frames in order and keys each frame by the one before (README, "Post passes"); the last pass only
+    # frames in order and keys each frame by the one before (docs/methods.md, "Post passes"); the last pass only
     temporal: ClassVar[bool] = False
 
     def draws(self, params: Mapping[str, Any]) -> list[dict[str, object]]:

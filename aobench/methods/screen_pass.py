@@ -7,7 +7,7 @@ single source of shader constants. The pass renders to an R32F target; reading f
 to rows top-first and writes NaN on background pixels.
 
 :meth:`GLScreenMethod.uniforms` may set extra uniforms. Each name it returns must be declared
-``uniform`` in the shader or one of its includes (README, "Methods as plugins"), else the pass
+``uniform`` in the shader or one of its includes (docs/plugins.md, "Methods as plugins"), else the pass
 refuses to run: GL ignores a write to a name the program lacks, so a misspelt uniform would stay
 0 unnoticed. A declared uniform the compiler optimised away (it does not affect the output) is
 skipped. A shader that does not compile is a :class:`MethodError` naming file and line.

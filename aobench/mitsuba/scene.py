@@ -5,7 +5,7 @@ transform the G-buffer uses, then float32), and the sensor sits at the origin lo
 down -z with +y up, the same vertical field of view (``fov_axis: y``) and clip planes.
 Primary rays go through pixel centres: Mitsuba's perspective sensor is sampled at
 ((j + 0.5) / W, (i + 0.5) / H), its film origin being the top-left corner, so row 0 is
-the top row as in every aobench array (README "The AO definition and the ground truth").
+the top row as in every aobench array (docs/definition.md, "The AO definition and the ground truth").
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ vertex normal at angle a to the geometric normal 1 - a/pi (uniform: the lune bet
 hemispheres has solid angle 2a) or (1 + cos a)/2 (cosine: the lune's projection on the shading
 disk is half the disk less half an ellipse of semi-axes 1 and cos a). Such pixels need no rays
 and have no error; sampling them only to conclude that every sample agreed is what made the old
-stopping rule need N >= 1/target samples (README, "The AO definition and the ground truth").
+stopping rule need N >= 1/target samples (docs/definition.md, "The AO definition and the ground truth").
 
 The test is conservative: a pixel is certified only when no triangle can hold a point within
 R + offset of it at a height of at least offset/2 above its geometric plane, the only points its

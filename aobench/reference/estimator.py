@@ -1,4 +1,4 @@
-"""One AO sample: trace a ray from a surface point and return 1 - V(w) W(d) (README, "The AO
+"""One AO sample: trace a ray from a surface point and return 1 - V(w) W(d) (docs/definition.md, "The AO
 definition and the ground truth").
 
 Shared by the wavefront reference (integrator.py) and the Mitsuba integrator plugin
@@ -27,7 +27,7 @@ def ray_offset(si):
     again; 16 ulps of the edge never did). Both terms are pure ratios of the scene's size, so
     scaling a scene scales the offset. Mitsuba's spawn_ray offsets by (1 + max|p|) * 8.9e-5, an
     absolute floor that is 9% of R at scale 1e-3 and, at scale 1, a bias of up to 1e-3 near
-    creases and a jump over slots a few times 1e-4 wide (README, "The AO definition and the
+    creases and a jump over slots a few times 1e-4 wide (docs/definition.md, "The AO definition and the
     ground truth"). Triangles only: without texture coordinates a mesh's dp_du and dp_dv are its
     edges p1 - p0 and p2 - p0.
     """

@@ -8,7 +8,7 @@ falloff, weighting), with the same hemisphere sampler and stopping rule as the M
 (sampling.pass_unit_square, sampling.hemisphere, integrator.progressive_passes), but traces each
 hemisphere ray against the G-buffer as a surface. A method's error against it is its estimator
 error; this reference's own error against the path-traced one is the representation error
-(README, "The height-field reference").
+(docs/definition.md, "The height-field reference").
 
 **The surface the buffer describes.** Pixel k holds a view position P_k (its depth along its
 pixel-centre ray) and a unit normal n_k facing the camera. The surface joins neighbouring pixel
@@ -20,7 +20,7 @@ centres, so the triangles tile the screen between the centres. A planar mesh is 
 tangent plane per pixel (a plane through P_k with normal n_k over the pixel's cell) is exact for
 planes too, but with vertex normals it is not the mesh's facet, and it breaks the surface into
 steps at every cell edge that grazing rays catch or slip past: on ``terrain`` seen from above that
-biased the reference by +0.005 to +0.007, and by -0.02 where a facet spans 10 pixels (README).
+biased the reference by +0.005 to +0.007, and by -0.02 where a facet spans 10 pixels (docs/definition.md, "Surface").
 
 A quad is joined only where its four corners are one smooth surface: all four hit, their normals
 within CREASE_DEG of each other, and each corner's tangent plane meeting the others' pixel rays
@@ -74,8 +74,8 @@ depth of every block around it but in front of the floor's own plane. The level 
 and falls after a refusal, and a refused block costs one ordinary quad step, so the hits are those
 of the quad-by-quad traversal.
 
-Compiled with numba, one ray at a time in float64 (heightfield_kernel.py; README, "The height-field
-reference", "Speed"); the rays' directions come from the Mitsuba reference's own sampler in drjit.
+Compiled with numba, one ray at a time in float64 (heightfield_kernel.py; docs/definition.md,
+"Speed of the height-field tracer"); the rays' directions come from the Mitsuba reference's own sampler in drjit.
 ``trace_rays_numpy`` is the same surface traced independently (all crossings solved up front and
 sorted, the plane of each piece found from its midpoint, no skipping) in float64 NumPy, for the
 tests.
@@ -115,8 +115,8 @@ CREASE_DEG = 20.0
 # (without it, a ray leaving an open plane at a grazing angle dipped behind a neighbour: one pixel of
 # a 64 x 48 view read 0.993), and a ray goes below a plane through its own pixel (offset exactly 0)
 # only when its direction points more than GRAZING_TOLERANCE (a sine) below it. Both are far below
-# what the definition can see: the lune between the shading normal and the surface (README,
-# "The reference") is degrees wide.
+# what the definition can see: the lune between the shading normal and the surface (docs/definition.md,
+# "The path-traced reference") is degrees wide.
 BEHIND_TOLERANCE = 2.0**-20
 GRAZING_TOLERANCE = 2.0**-16
 BOUNDS_PER_BLOCK = 4  # the view axis and bound_directions' three commonest normals
@@ -266,7 +266,7 @@ def facet_normals(pos: np.ndarray, depth: np.ndarray, mask: np.ndarray, fallback
     facet edge or a silhouette next to the pixel is not differenced across (Turanszki, "Improved
     normal reconstruction from depth", 2021). A pixel with neither neighbour keeps ``fallback``.
     Why: with vertex normals the shading normal is not the surface's, and the directions between
-    them enter the solid at distance 0 (README, "The reference"); a triangle joining the pixel to a
+    them enter the solid at distance 0 (docs/definition.md, "The path-traced reference"); a triangle joining the pixel to a
     neighbour across a facet edge averages the two facets, nearer the smooth shading normal, and
     so under-counts those directions wherever a pixel lies next to an edge."""
 

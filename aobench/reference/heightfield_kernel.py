@@ -3,8 +3,8 @@ skipping") compiled with numba, one ray at a time in float64.
 
 Each ray leaves the loop at its own first hit (a SIMD packet waits for its slowest lane), and
 float64 keeps it on the oracle's pieces: the float32 drjit tracer this replaced ran as fast but
-missed the oracle on 5 of 1.4 M rays at 512 x 384 and 1 of 12800 on terrain (README, "The
-height-field reference", "Speed"). Its own module so that numba is imported only when a
+missed the oracle on 5 of 1.4 M rays at 512 x 384 and 1 of 12800 on terrain (docs/definition.md,
+"Speed of the height-field tracer"). Its own module so that numba is imported only when a
 height-field reference is traced; ``cache=True`` keeps the compiled kernel beside this file (or in
 numba's user cache), so only a machine's first run compiles it (about 10 s).
 """

@@ -38,7 +38,7 @@ DEFAULT_MIN_PASSES = 16
 DEFAULT_RAY_BUDGET = 1 << 22  # rays per batch: about 200 MB of ray data in the llvm variant
 OFFSET_WARNING = 1e-3
 """Largest AO ray offset over R above which a reference warns: the offset then hides geometry that
-close to the surface (README, "The AO definition and the ground truth")."""
+close to the surface (docs/definition.md, "The AO definition and the ground truth")."""
 
 
 class NoGeometryWarning(UserWarning):

@@ -10,7 +10,7 @@ so their errors are decorrelated (no structured noise).
 
 The square is then warped to the hemisphere: uniformly in solid angle for the ``uniform``
 weighting (pdf 1/(2 pi)), cosine-distributed for ``cosine`` (pdf cos(theta)/pi). With either,
-the estimator of A is the mean of 1 - V(w) W(d(w)) over the samples (README "The AO definition and the ground truth": the
+the estimator of A is the mean of 1 - V(w) W(d(w)) over the samples (docs/definition.md, "The AO definition and the ground truth": the
 pdf cancels the weighting k and the normalisation Z).
 """
 

@@ -21,7 +21,7 @@ import numpy as np
 PRIMARY_METRICS = ("rmse", "mae", "mse", "relmse")
 TIME_COLUMN = "time_ms_median"
 
-# The method whose time-against-error curve gives the speed-up at equal error (README "The AO definition and the ground truth": the
+# The method whose time-against-error curve gives the speed-up at equal error (docs/definition.md, "The AO definition and the ground truth": the
 # reference's own estimator at a fixed sample count).
 PATH_TRACER = "pathtraced"
 
@@ -133,7 +133,7 @@ class Setting:
 
     @property
     def relative_half_width(self) -> float:
-        """The wider side of the time interval over the median (README "Timing": the protocol's
+        """The wider side of the time interval over the median (docs/timing.md, "Timing": the protocol's
         rel_ci bounds it when the timing converged)."""
         if not (self.time_ms > 0):
             return math.nan

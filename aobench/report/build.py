@@ -43,7 +43,7 @@ class Files:
     data: list[Path] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)  # what the reported run(s) lack (incomplete runs)
     left_out: list[str] = field(default_factory=list)  # damaged files of the run(s) and what was left out for each
-    formats: tuple[str, ...] = DEFAULT_FORMATS  # copies beside each figure's own format (README "Reports")
+    formats: tuple[str, ...] = DEFAULT_FORMATS  # copies beside each figure's own format (docs/reports.md, "Reports")
     progress: Callable[[str], None] | None = field(default=None, repr=False)  # one line per step of the report
     _jobs: list = field(default_factory=list, repr=False)  # figures queued by later()
     _pinned: list = field(default_factory=list, repr=False)  # those that must run in this process

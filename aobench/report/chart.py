@@ -6,7 +6,7 @@ transforms, text shaping, layout, rasterising, PNG encoding) they took about 0.3
 a report's time; written here as SVG they take a few milliseconds, stay sharp at every zoom, and
 their text stays text in the HTML. PNG and PDF copies are converted from the same SVG on request
 (aobench.report.figures). Sizes are pixels: text is FONT_PX (14 px, 8 pt at the 130 dpi the figures
-were designed for), so labels read at 100% zoom in report.html (README "Reports").
+were designed for), so labels read at 100% zoom in report.html (docs/reports.md, "Reports").
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """Comparing two runs: errors and times side by side, per view, matched by method and setting.
 
-Timings measured on different machines or renderers do not compare (README "Timing": never compare
+Timings measured on different machines or renderers do not compare (docs/timing.md, "Timing": never compare
 timings across devices without saying so): such a comparison is refused unless asked for with
 ``allow_mixed_devices``, and then every table and plot says which device timed what. On the same
-device, the runs are called "the same machine" only when their calibration kernels (README
+device, the runs are called "the same machine" only when their calibration kernels (docs/timing.md,
 "Timing") ran at the same speed; otherwise the report says by how much they differ. A time that a
 run reused from the cache is marked "(cached)": it was measured by an earlier run.
 """
@@ -233,7 +233,7 @@ def best_table(view: View, va, vb, metric: str, device_text: str) -> Table:
 
 
 CACHED_NOTE = (
-    "(cached): the run reused a stored measurement from an earlier run (README \"Skipping what a scene does not "
+    "(cached): the run reused a stored measurement from an earlier run (docs/experiments.md, \"Skipping what a scene does not "
     "need\"), timed under that run's conditions; a ratio of two cached times of one entry is 1 by construction."
 )
 

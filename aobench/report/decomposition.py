@@ -1,5 +1,5 @@
 """The error decomposition of a run's report: each screen-space method's error split into what it
-makes of the depth buffer and what no depth buffer holds (README, "Error decomposition").
+makes of the depth buffer and what no depth buffer holds (docs/metrics.md, "Error decomposition").
 
 Per view, the height-field reference (images/<view>/heightfield.npz) traces the AO definition
 against the G-buffer's depth, so a row's ``rmse_hf`` (the method against it) is its estimator
@@ -128,7 +128,7 @@ def decomposition_blocks(run: RunFolder, files: Files) -> list:
         doc.Text(
             "Each screen-space method's error split into its estimator error (against the height-field reference, "
             "which sees only the depth buffer) and the representation error (the height-field reference against the "
-            "path-traced one), per view (README, 'Error decomposition')."
+            "path-traced one), per view (docs/metrics.md, 'Error decomposition')."
         ),
         files.table(t),
         figure,

@@ -1,6 +1,6 @@
 """What a reader must know before trusting a time: a run whose machine was busy, a row whose
 interval is wide, times from different renderers side by side, and two runs whose machines ran at
-different speeds (README "Timing": the calibration kernel, the median's 95% interval, rel_ci).
+different speeds (docs/timing.md, "Timing": the calibration kernel, the median's 95% interval, rel_ci).
 
 Each check returns plain text (or None) that the report puts in a warning box beside the numbers.
 """

@@ -8,7 +8,7 @@ occlusion. aobench's scenes declare no materials and a run stores no colour, so 
 constant colour (``ALBEDO_SRGB``), multiplied in linear light. The perceptual difference is
 CIEDE2000 between the composite with the method's accessibility and the composite with the
 reference's, each decoded from sRGB (IEC 61966-2-1) to CIELAB, with the formula as Sharma, Wu and
-Dalal (2005) write it out, in NumPy (README "Reports").
+Dalal (2005) write it out, in NumPy (docs/reports.md, "Reports").
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ import threading
 import traceback
 from collections.abc import Callable, Sequence
 
-MAX_PROCESSES = 2  # the report's target machine: 2 cores (README "Reports", "Speed")
+MAX_PROCESSES = 2  # the report's target machine: 2 cores (docs/reports.md, "Speed")
 
 
 def processes() -> int:

@@ -349,7 +349,7 @@ def timing_blocks(run: RunFolder, files: Files) -> list:
     blocks = [
         doc.Heading(2, "Timing"),
         doc.Text(
-            f"Machine: {machine_text(run.machine)}. GL renderer: {run.renderer}. Protocol (README \"Timing\"): "
+            f"Machine: {machine_text(run.machine)}. GL renderer: {run.renderer}. Protocol (docs/timing.md, \"Timing\"): "
             f"{timing.get('warmup', '?')} discarded warm-up run(s) (the first compiles the shader), then at least "
             f"{timing.get('repeats', '?')} timed runs, more until the 95% bootstrap interval of the median lies "
             f"within ±{limit * 100:g}% of it, or {timing.get('max_repeats', DEFAULT_MAX_REPEATS)} runs. Times are that median, with its "

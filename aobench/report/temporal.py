@@ -1,6 +1,6 @@
 """The report's temporal section: camera paths, from paths.parquet and the frames' images.
 
-Per path (README "Reports", "Per-path metrics"): a table of every setting's error over the frames,
+Per path (docs/reports.md, "Reports"; docs/metrics.md, "Per-path metrics"): a table of every setting's error over the frames,
 flicker and temporal standard deviation; the table the seed report's claim needs (spatial-only against
 spatiotemporal jitter, with and without a temporal post pass) with its answer in numbers; flicker against
 time and the error against time (the convergence of accumulation), flicker against error; a strip of
@@ -99,7 +99,7 @@ def temporal_blocks(run: RunFolder, files: Files) -> list:
     blocks: list = [
         doc.Heading(2, "Temporal stability"),
         doc.Text(
-            'Per camera path (README "Per-path metrics"): the RMSE over its frames (mean, worst frame, last), '
+            'Per camera path (docs/metrics.md, "Per-path metrics"): the RMSE over its frames (mean, worst frame, last), '
             "flicker (the mean absolute frame-to-frame change of the error image after reprojection, over pixels "
             "visible in both frames), the reference's own flicker (its noise, a floor under every method's) and, "
             "on a static path, temporal_std (the per-pixel standard deviation of the output over the frames). "

@@ -1,4 +1,4 @@
-"""The report of a study (``aobench tune``'s output folder; README "Tuning"): the best setting per
+"""The report of a study (``aobench tune``'s output folder; docs/tuning.md, "Tuning"): the best setting per
 budget beside the defaults with train and test errors and their ratio, and three plots: train
 against test error per trial (points above the diagonal generalise worse than they fit),
 the optimisation history, and the parameters' importances. It reads only the output folder.

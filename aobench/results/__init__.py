@@ -1,7 +1,7 @@
 """The run folder: the one contract between running an experiment and reading its results.
 
 The runner writes a run folder only through this package and the report and the stress suite
-read it only through this package (README, "The run folder"): the schema version, the row
+read it only through this package (docs/experiments.md, "The run folder"): the schema version, the row
 columns and their dtypes (contract.py), every file's name (layout.py: the run folder's, a tuning
 study's folder's and the stress suite's), the manifest, and the functions that write and read them.
 """

@@ -1,8 +1,8 @@
 """The run folder's tables as Arrow tables, built without pandas: the file DataFrame.to_parquet wrote.
 
 results.parquet was written as ``pyarrow.Table.from_pandas(table, preserve_index=False)`` of the
-contract's pandas table (contract.py). Importing pandas was a sixth of a cached rerun's time (README,
-"Set-up: two commands"), and pyarrow imports pandas on its first ``pyarrow.array`` call from Python values
+contract's pandas table (contract.py). Importing pandas was a sixth of a cached rerun's time (docs/measurements.md,
+"The default experiment: a cold run and its cached reruns"), and pyarrow imports pandas on its first ``pyarrow.array`` call from Python values
 (to ask whether they are pandas objects), so the usual columns are assembled here from NumPy buffers:
 the same types, values and nulls (``from_pandas`` semantics: NaN is a null) and the same ``pandas``
 schema metadata, so pandas reads the file back with the contract's dtypes. A column whose values are

@@ -1,6 +1,6 @@
 """What a run folder holds: the schema version, the row columns and their dtypes, statuses, names.
 
-README, "The run folder": ``results/<experiment>/<run-id>/`` holds ``manifest.json``,
+docs/experiments.md, "The run folder": ``results/<experiment>/<run-id>/`` holds ``manifest.json``,
 ``rows.jsonl`` (each row as its task ends), ``results.parquet`` (every row, in plan order, with
 the dtypes below) and ``images/<view>/`` (the reference and each run's accessibility, as copies
 the run folder owns). A view is one scene seen by one camera at one resolution.
@@ -74,7 +74,7 @@ BOOKKEEPING_COLUMNS = {
 }
 
 
-# paths.parquet (README, "Per-path metrics"): a row per camera path, pipeline setting and AO definition,
+# paths.parquet (docs/metrics.md, "Per-path metrics"): a row per camera path, pipeline setting and AO definition,
 # over its frames in order; then one ``param_<name>`` column per parameter, as in results.parquet
 PATH_COLUMNS = {
     "scene": "object",

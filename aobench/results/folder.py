@@ -199,7 +199,7 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
 
 
 def write_paths(run_dir: Path, rows: list[dict]) -> None:
-    """paths.parquet, the per-path summary (README, "Per-path metrics"); nothing when no row is of a path."""
+    """paths.parquet, the per-path summary (docs/metrics.md, "Per-path metrics"); nothing when no row is of a path."""
     if rows:
         _write_parquet(Path(run_dir) / PATHS, paths_arrow(rows))
 

@@ -94,7 +94,7 @@ def gl_renderer(ctx) -> str:
 class RendererProbe:
     """The renderer string (:func:`gl_renderer`) of a context like :func:`shared_gl_context`'s, found in
     a thread while the caller goes on: creating the EGL context is mostly Mesa loading its driver, which
-    runs outside the GIL, so planning a run reads its files meanwhile (README, "Set-up: two commands"). The
+    runs outside the GIL, so planning a run reads its files meanwhile (docs/measurements.md, "The default experiment: a cold run and its cached reruns"). The
     thread's context is released in that thread, so it is never current in another one; a process that
     already has the shared context, or has probed before, answers at once (as the shared context,
     made once per process, did)."""

@@ -1,7 +1,7 @@
 """Find a libLLVM >= 16 for drjit's llvm backend.
 
 drjit 1.5 aborts the whole process ("Cannot select: fminimum") when it loads LLVM 15,
-which is Debian bookworm's default (README "Set-up"). This module only uses the
+which is Debian bookworm's default (README.md, "Why libLLVM 19"). This module only uses the
 standard library so the Makefile can run it with the system Python before any
 virtual environment exists: ``python3 aobench/runtime/llvm.py --check``.
 """

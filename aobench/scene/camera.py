@@ -1,6 +1,6 @@
 """Pinhole cameras shared by the rasterizer and Mitsuba.
 
-Conventions (OpenGL's, README "Set-up"): view space is right-handed, the camera at the
+Conventions (OpenGL's, docs/cli.md, "Conventions"): view space is right-handed, the camera at the
 origin looking down -z with +y up; view depth is the positive distance along -z. Pixel
 (i, j) of an image handed out by aobench is row i counted from the top, column j from the
 left; its centre is at ((j + 0.5) / W, (i + 0.5) / H) in normalised image coordinates.
@@ -28,7 +28,7 @@ class Camera:
     resolution: tuple[int, int] = (512, 384)  # (width, height)
     near: float = 0.1
     far: float = 100.0
-    path: str | None = None  # a frame of a camera path (README "Scene files: camera paths"): the path's name
+    path: str | None = None  # a frame of a camera path (docs/scenes.md, "Scene files: camera paths"): the path's name
     frame: int | None = None  # and its frame index
     view_matrix: np.ndarray = field(init=False, repr=False, compare=False)
 

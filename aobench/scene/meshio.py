@@ -28,7 +28,7 @@ def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
     Face corners ``v``, ``v/vt``, ``v//vn`` and ``v/vt/vn`` are accepted; only the position
     index is used. A negative index counts back from the last vertex read *so far* (the OBJ
     specification), which is what trimesh gets wrong. Texture coordinates, normals, groups
-    and materials are ignored: aobench derives normals from the geometry (README, Scenes).
+    and materials are ignored: aobench derives normals from the geometry (docs/scenes.md, "Mesh files and their checks").
     """
     vertices: list[list[float]] = []
     faces: list[tuple[int, int, int]] = []
@@ -108,7 +108,7 @@ def check_mesh_file(path: Path) -> None:
 
 
 def mesh_problem(vertices: np.ndarray, faces: np.ndarray) -> str | None:
-    """What makes a mesh unusable (README, "Scene files"), or None: no faces, NaN or infinite vertices,
+    """What makes a mesh unusable (docs/scenes.md, "Scene files"), or None: no faces, NaN or infinite vertices,
     face indices outside the vertices, or only zero-area faces."""
     if len(faces) == 0:
         return "mesh has no faces"

@@ -3,7 +3,7 @@
 pydantic's own texts speak of its internals ("Input should be a valid dictionary or instance of
 MethodSpec", "constrained-float", "Field required"); a user wrote YAML, so every message here says
 what the file should hold in YAML's terms (a mapping, a list, a number, text) and what it holds.
-The README (section "Set-up", errors in input) promises one message per problem with file, line and key.
+docs/cli.md, "Errors in input", promises one message per problem with file, line and key.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Smooth vertex normals for ``normals: vertex`` objects (README "Scenes").
+"""Smooth vertex normals for ``normals: vertex`` objects (docs/scenes.md, "Scene files").
 
 Vertices at the same position (to 1e-8 scene units, so the seams of a scanned mesh's texture atlas close)
 are welded first, then each vertex normal is the mean of its faces' normals weighted by the face's corner

@@ -1,4 +1,4 @@
-"""Camera paths: the frames of a moving camera of a scene file (README, "Scene files: camera paths").
+"""Camera paths: the frames of a moving camera of a scene file (docs/scenes.md, "Scene files: camera paths").
 
 A path camera (``path: {keys, frames, interpolation}`` or ``orbit: {...}``) becomes one
 :class:`~aobench.scene.camera.Camera` per frame, named ``<camera>-f<k>`` (k zero-padded to at least

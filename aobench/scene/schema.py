@@ -1,6 +1,6 @@
 """The scene file format (YAML), validated with pydantic: unknown keys are errors.
 
-Documented in the README, section "Scene files". The loader turns a validated
+Documented in docs/scenes.md, section "Scene files". The loader turns a validated
 :class:`SceneFile` into world-space meshes and cameras (:mod:`aobench.scene.loader`).
 """
 
@@ -23,7 +23,7 @@ FiniteVec3 = tuple[Finite, Finite, Finite]
 
 def _name(what: str):
     """A scene or camera name becomes part of output file and folder names, so it follows the run
-    folder's rule (README, "The run folder"): letters, digits, ``_ . -``, not ``.`` or ``..``."""
+    folder's rule (docs/experiments.md, "The run folder"): letters, digits, ``_ . -``, not ``.`` or ``..``."""
 
     def check(value: str) -> str:
         try:
@@ -169,7 +169,7 @@ class PathKey(_Strict):
 
 
 class PathSpec(_Strict):
-    """A camera path (README, "Scene files: camera paths"): ``frames`` frames through the keys, the first
+    """A camera path (docs/scenes.md, "Scene files: camera paths"): ``frames`` frames through the keys, the first
     frame at the first key and the last at the last; one key is a static path."""
 
     keys: Annotated[list[PathKey], Field(min_length=1)]
@@ -191,7 +191,7 @@ class OrbitSpec(_Strict):
 
 class CameraSpec(_Strict):
     name: Annotated[str, _name("camera name")]
-    # a moving camera: path or orbit (README "Scene files: camera paths"); a fixed one: eye and target
+    # a moving camera: path or orbit (docs/scenes.md, "Scene files: camera paths"); a fixed one: eye and target
     path: PathSpec | None = None
     orbit: OrbitSpec | None = None
     eye: Annotated[Vec3 | None, Field(validate_default=True)] = None

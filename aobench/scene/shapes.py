@@ -1,6 +1,6 @@
 """Procedural shapes, y up, each returned as (vertices float64 (N, 3), faces int64 (M, 3)).
 
-Placement before the object's transform (documented in the README):
+Placement before the object's transform (docs/scenes.md, "Transforms and shapes"):
 plane in y = 0 centred on the origin, normal +y; box, sphere and cylinder centred on the
 origin (cylinder axis y); dome: the upper hemisphere, its open rim on y = 0; groove: its
 crease along the x axis, opening towards +y; stairs: rising towards -z from y = 0; quads: squares

@@ -377,7 +377,7 @@ def run_stress(
 
 
 def _document(classes, broken, rows, quick, stressors, renderer, variant, wall_s) -> dict:
-    """The JSON document of a stress run (README, "Stress suite")."""
+    """The JSON document of a stress run (docs/stress.md, "Stress suite")."""
     from aobench.provenance import machine, versions
 
     for row in rows:

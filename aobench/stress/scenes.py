@@ -1,6 +1,6 @@
 """The scenes and cameras the stress suite renders, made in code so the suite depends on no scene file.
 
-Two kinds (README "The AO definition and the ground truth" for the closed forms):
+Two kinds (docs/definition.md, "The AO definition and the ground truth" for the closed forms):
 
 - an **open plane** (y = 0, nothing above it): accessibility is exactly 1 on every hit pixel for any
   radius, falloff and weighting, and its view depth has a closed form per pixel (the ray-plane

@@ -4,7 +4,7 @@ A stressor is a named sweep of **cases**. A case is one setting: a view (scene a
 definition, optionally a transform of the G-buffer that GL methods are handed instead of the
 rasterizer's own, and the **truth** its rows are scored against:
 
-- ``closed_form``: the open plane, A = 1 on every hit pixel (README "The AO definition and the ground truth");
+- ``closed_form``: the open plane, A = 1 on every hit pixel (docs/definition.md, "The AO definition and the ground truth");
 - ``reference``: a path-traced reference of the view (Mitsuba, :func:`aobench.reference.trace_reference`);
 - ``unstressed``: the same method's output on another setting of the stressor (invariances, and
   corrupted texels, where the pixels that were corrupted are left out);

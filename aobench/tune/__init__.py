@@ -1,5 +1,5 @@
 """``aobench tune``: a method's parameters searched on training views and scored on held-out views,
-under time budgets (README "Tuning"). Every trial is a planned, cached method run."""
+under time budgets (docs/tuning.md, "Tuning"). Every trial is a planned, cached method run."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The search space of a study: which declared parameters are searched, and over what.
 
 By default every numeric and choice parameter of the method is searched over its declared range,
-except (README "Tuning"): the AO definition's own fields (a parameter whose default is the
+except (docs/tuning.md, "Tuning"): the AO definition's own fields (a parameter whose default is the
 definition's radius, falloff or weighting: changing it changes the quantity estimated, not how well
 it is estimated), seeds (a seed that scores best on the training views fits their noise, which is
 the overfitting a held-out split exists to expose), parameters with an infinite range bound (no

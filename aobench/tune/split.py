@@ -1,4 +1,4 @@
-"""The training and held-out test views of a study (README "Tuning").
+"""The training and held-out test views of a study (docs/tuning.md, "Tuning").
 
 Views are named ``scene`` (every view of that scene) or ``scene/camera``. A seeded split assigns
 whole scenes to one side, so that two cameras of one scene, which share its geometry and so most of

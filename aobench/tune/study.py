@@ -1,6 +1,6 @@
 """The study: Optuna asks for settings, each is evaluated as a cached method run, and the output
 folder gets the trials, the best setting per budget with its held-out error, the defaults' the same
-way, the Pareto front of test error against time, and a report (README "Tuning").
+way, the Pareto front of test error against time, and a report (docs/tuning.md, "Tuning").
 
 One budget (or none): a single-objective study of the mean training error, TPE by default (Bergstra,
 Bardenet, Bengio and Kegl, NeurIPS 2011), the budget a constraint (a trial over it is infeasible:

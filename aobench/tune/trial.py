@@ -1,6 +1,6 @@
 """One trial of a study: a parameter setting run on the training and test views through the
 runner's own plan, worker and content-addressed store, so a setting run before, by a study or by
-``aobench run``, is read back instead of rendered (README "Tuning")."""
+``aobench run``, is read back instead of rendered (docs/tuning.md, "Tuning")."""
 
 from __future__ import annotations
 

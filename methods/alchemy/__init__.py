@@ -57,8 +57,8 @@ class AlchemyMethod(GLScreenMethod):
         Param("seed", int, 0, "seed of the per-pixel rotation", range=(0, 2**31 - 1)),
     )
     # chosen by `aobench tune` on the training views of experiments/tune_alchemy.yaml (128 x 96, rmse): the
-    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (README
-    # "Built-in methods", where their held-out errors are)
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (docs/measurements.md,
+    # "The presets' errors and times", where their held-out errors are)
     presets: ClassVar[dict] = {
         "low": {"beta": 0.021, "k": 0.768, "max_radius_px": 34.1, "samples": 6, "sigma": 0.733},
         "medium": {"beta": 0.00202, "k": 0.476, "max_radius_px": 4640.0, "samples": 24, "sigma": 1.2},

@@ -1,4 +1,4 @@
-"""bilateral: the HBAO paper's separable cross-bilateral blur as a post pass (README, "Post passes")."""
+"""bilateral: the HBAO paper's separable cross-bilateral blur as a post pass (docs/methods.md, "Post passes")."""
 
 from __future__ import annotations
 

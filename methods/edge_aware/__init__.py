@@ -1,4 +1,4 @@
-"""edge_aware: a depth-edge-aware spatial denoiser as a post pass (README, "Post passes")."""
+"""edge_aware: a depth-edge-aware spatial denoiser as a post pass (docs/methods.md, "Post passes")."""
 
 from __future__ import annotations
 

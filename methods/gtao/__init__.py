@@ -53,8 +53,8 @@ class GTAOMethod(GLScreenMethod):
         *jitter_params("per-pixel slice rotation and step jitter"),
     )
     # chosen by `aobench tune` on the training views of experiments/tune_gtao.yaml (128 x 96, rmse_native): the
-    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (README
-    # "Built-in methods", where their held-out errors are)
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (docs/measurements.md,
+    # "The presets' errors and times", where their held-out errors are)
     presets: ClassVar[dict] = {
         "low": {
             "falloff_range": 0.0971,

@@ -19,7 +19,7 @@ float gtao_fade(float r) {
 
 // The depths of one side's STEPS samples, the j-th (1-based) at texel px + j * step_vec (clamped).
 // A slice's fetches all come before its arithmetic: llvmpipe calls a function for each texel fetch,
-// and every vector value live across a call is stored and reloaded around it (README "Built-in methods").
+// and every vector value live across a call is stored and reloaded around it (docs/methods.md, "Fetches before arithmetic").
 void gtao_fetch_side(vec2 step_vec, out float depth[STEPS]) {
     ivec2 size = ivec2(u_resolution);
     for (int j = 1; j <= STEPS; ++j) {
@@ -89,7 +89,7 @@ void main() {
     // A do-while, not a for: llvmpipe runs a loop that NIR leaves rolled (this one is too large to
     // unroll) under lane masks, and a for loop's exit test at the top lets one more pass run the whole
     // body, fetches included, with every lane off; the test at the end stops after the last pass
-    // (README "Built-in methods").
+    // (docs/methods.md, "Loops on llvmpipe").
     int k = 0;
     do {
         // slices cover half a turn: each one marches both ways
@@ -128,6 +128,6 @@ void main() {
     // towards the texel grid (a 2-texel step allows only 8 of them), and the average of an open
     // plane seen at an angle then reads as low as 0.91 (measured at 4 slices). Dividing by the same slices' integral of
     // the whole hemisphere instead makes every open surface read 1, and both agree as the snapped
-    // directions approach even spacing (README, "Built-in methods").
+    // directions approach even spacing (docs/methods.md, "gtao").
     out_accessibility = hemisphere > 0.0 ? clamp(visibility / hemisphere, 0.0, 1.0) : 1.0;
 }

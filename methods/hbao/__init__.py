@@ -70,7 +70,7 @@ class HBAOMethod(GLScreenMethod):
     )
     # chosen by `aobench tune` on the training views of experiments/tune_hbao.yaml (128 x 96): the setting of
     # least training RMSE among every trial timed within 5 ms, within 5..10 ms and within 10..20 ms
-    # (README "Built-in methods", where their held-out errors are)
+    # (docs/measurements.md, "The presets' errors and times", where their held-out errors are)
     presets: ClassVar[dict] = {
         "low": {"directions": 4, "steps": 6, "jitter": "interleaved4x4", "max_radius_px": 114.0},
         "medium": {"directions": 7, "steps": 13, "jitter": "none", "max_radius_px": 1410.0},

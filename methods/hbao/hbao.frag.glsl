@@ -19,7 +19,7 @@ const float HBAO_INV_RADIUS = 1.0 / float(RADIUS);  // hoisted: a multiply per s
 const float HBAO_RISE_EPSILON = 1e-4;
 const int HBAO_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (main)
 
-// W(r) of the AO definition (README "The AO definition and the ground truth"); the caller guarantees r < RADIUS.
+// W(r) of the AO definition (docs/definition.md, "The AO definition and the ground truth"); the caller guarantees r < RADIUS.
 float hbao_falloff(float r) {
 #if FALLOFF == FALLOFF_NONE
     return 1.0;
@@ -54,7 +54,7 @@ void main() {
     // A do-while, not a for: llvmpipe runs a loop that NIR leaves rolled (this one is too large to
     // unroll) under lane masks, and a for loop's exit test at the top lets one more pass run the whole
     // body, fetches included, with every lane off; the test at the end stops after the last pass
-    // (README "Built-in methods").
+    // (docs/methods.md, "Loops on llvmpipe").
     int k = 0;
     do {
         float theta = AOB_TWO_PI * (float(k) + jitter.x) / float(DIRECTIONS);
@@ -99,7 +99,7 @@ void main() {
         bool marching = true;
         // All of a batch's fetches first, then its arithmetic: llvmpipe calls a function for each
         // texel fetch, and every vector value live across a call is stored and reloaded around it
-        // (README "Built-in methods"). Batches of at most HBAO_BATCH: llvmpipe (Mesa 22.3) computed
+        // (docs/methods.md, "Fetches before arithmetic"). Batches of at most HBAO_BATCH: llvmpipe (Mesa 22.3) computed
         // wrong horizons from an array of more than 32 fetches in this loop.
         for (int j0 = 0; j0 < STEPS; j0 += HBAO_BATCH) {
         float depth[HBAO_BATCH];

@@ -122,7 +122,7 @@ def test_error_falls_as_directions_and_steps_grow(ctx, method, references, name)
 
 
 def test_the_dome_seen_from_inside_is_beyond_a_height_field(ctx, method, scene_dir):
-    """The closed-form case (README "The AO definition and the ground truth"): the floor centre under a dome of radius 1, R = 2,
+    """The closed-form case (docs/definition.md, "The AO definition and the ground truth"): the floor centre under a dome of radius 1, R = 2,
     linear falloff, has A = r / R = 0.5. Seen from inside, the dome above the camera is outside the
     view, so no screen-space method can see it: HBAO reads almost open there (measured 0.90) and
     never darker than the truth, since it can only miss occluders, not invent them."""

@@ -104,7 +104,7 @@ class SAOMethod(GLScreenMethod):
     )
     # chosen by `aobench tune` on the training views of experiments/tune_sao.yaml (128 x 96, rmse): the
     # setting of least training error among the trials timed within 5 ms (the defaults, the only one), 5..10 ms
-    # and 10..20 ms (README "Built-in methods", where their held-out errors are)
+    # and 10..20 ms (docs/measurements.md, "The presets' errors and times", where their held-out errors are)
     presets: ClassVar[dict] = {
         "low": {"beta": 0.01, "k": 1.0, "max_radius_px": 256.0, "samples": 11, "sigma": 1.0, "turns": 7},
         "medium": {"beta": 0.148, "k": 2.0, "max_radius_px": 3230.0, "samples": 17, "sigma": 0.577, "turns": 13},

@@ -1,4 +1,4 @@
-"""ssao: the naive screen-space AO baseline (README "Built-in methods"), one GLSL full-screen pass.
+"""ssao: the naive screen-space AO baseline (docs/methods.md, "Built-in methods"), one GLSL full-screen pass.
 
 For each pixel, SAMPLES kernel points around its view-space position P are each projected
 to the screen and tested against the depth buffer there (Mittring, "Finding Next Gen:
@@ -149,8 +149,8 @@ class SSAOMethod(GLScreenMethod):
         Param("seed", int, 0, "seed of the kernel points and the noise tile", range=(0, 2**31 - 1)),
     )
     # chosen by `aobench tune` on the training views of experiments/tune_ssao.yaml (128 x 96, rmse): the
-    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (README
-    # "Built-in methods", where their held-out errors are)
+    # setting of least training error among the trials timed within 5 ms, 5..10 ms and 10..20 ms (docs/measurements.md,
+    # "The presets' errors and times", where their held-out errors are)
     presets: ClassVar[dict] = {
         "low": {
             "bias": 0.00235,

@@ -34,7 +34,7 @@ vec3 ssao_tangent(vec3 n, vec3 r) {
     return t * inversesqrt(dot(t, t));
 }
 
-// Depth of the surface a sample's texel shows, along the sample's own ray (README "ssao"). The texel
+// Depth of the surface a sample's texel shows, along the sample's own ray (docs/methods.md, "ssao"). The texel
 // stores its surface's depth at its centre, up to half a pixel from where the sample projects; on a
 // plane seen at an angle that is a depth step of z / focal_px times the slope, which exceeds any bias
 // tied to R once R spans about a pixel, or at grazing angles, and P's own plane then occludes samples

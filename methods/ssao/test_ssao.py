@@ -197,7 +197,7 @@ def _plane_bounds(frame: Frame, params: dict) -> tuple[np.ndarray, np.ndarray, n
 @pytest.mark.parametrize("range_check", [True, False])
 @pytest.mark.parametrize("noise", ["4x4", "none"])
 def test_open_plane_reads_one_with_the_hemisphere_kernel(ctx, plane_frame, noise, range_check):
-    """Closed form (README "The AO definition and the ground truth"): an open plane has A = 1. Every hemisphere point lies on or above
+    """Closed form (docs/definition.md, "The AO definition and the ground truth"): an open plane has A = 1. Every hemisphere point lies on or above
     the plane (depth gap <= 0), so none can pass the depth test once the bias exceeds the texel
     quantization delta (checked here: 0.018 < 0.025). A flipped sample would cost 1/64."""
     given = {"kernel": "hemisphere", "samples": 64, "radius": 0.25, "bias": 0.025, "noise": noise}

@@ -1,4 +1,4 @@
-"""temporal: exponential history over a camera path's frames with reprojection (README "Post passes")."""
+"""temporal: exponential history over a camera path's frames with reprojection (docs/methods.md, "Post passes")."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 #version 430
-// temporal: exponential history with reprojection (README "Post passes"; after Karis, "High-quality
+// temporal: exponential history with reprojection (docs/methods.md, "Post passes"; after Karis, "High-quality
 // temporal supersampling", SIGGRAPH 2014 courses, without the jitter of the projection). Each hit
 // pixel of this frame is moved to the previous frame's view space by u_reproject (V(k-1) V(k)^-1) and
 // projected there; the previous output is read bilinearly at that position, from the four texels

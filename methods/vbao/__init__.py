@@ -59,7 +59,7 @@ class VBAOMethod(GLScreenMethod):
     )
     # chosen by `aobench tune` on the training views of experiments/tune_vbao.yaml (128 x 96, rmse_native): no
     # trial was timed within 10 ms, so `low` is the fastest trial and medium and high are the settings of least
-    # training error timed within 10..20 ms and 20..40 ms (README "Built-in methods", with held-out errors)
+    # training error timed within 10..20 ms and 20..40 ms (docs/measurements.md, "The presets' errors and times", with held-out errors)
     presets: ClassVar[dict] = {
         "low": {"jitter": "hash", "max_radius_px": 13.0, "slices": 2, "steps": 2, "thickness": 4.12},
         "medium": {"jitter": "interleaved4x4", "max_radius_px": 13.1, "slices": 2, "steps": 10, "thickness": 0.24},

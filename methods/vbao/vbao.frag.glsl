@@ -95,7 +95,7 @@ void main() {
 
     float visibility = 0.0, hemisphere = 0.0;
     // A do-while, not a for: a rolled for loop on llvmpipe runs its body once more with every lane off
-    // (README "Built-in methods", as hbao).
+    // (docs/methods.md, "Loops on llvmpipe", as hbao).
     int k = 0;
     do {
         // slices cover half a turn: each one marches both ways

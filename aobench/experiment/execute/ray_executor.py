@@ -1,4 +1,4 @@
-"""The ``ray`` executor: hand the runner's tasks to a Ray cluster (README, "Ray").
+"""The ``ray`` executor: hand the runner's tasks to a Ray cluster (docs/ray.md, "Ray").
 
 **Joining.** ``--address`` or ``RAY_ADDRESS`` (what ``ray job submit`` and KubeRay set) joins a
 running cluster with ``ray.init(address=...)`` and no resource arguments (Ray refuses them when
@@ -620,7 +620,7 @@ class RayExecutor:
         return None
 
     def _record(self, node: str, **fields) -> None:
-        """Update the manifest's record of a node (README, "Ray": the manifest's ``cluster``)."""
+        """Update the manifest's record of a node (docs/ray.md, "Ray": the manifest's ``cluster``)."""
         for record in self.cluster["nodes"]:
             if record["node"] == node:
                 record.update(fields)

@@ -197,14 +197,14 @@ class Worker:
             if self.store.get("run", task.stage_key, decode=False) is None:
                 self.store.put("run", task.stage_key, {"accessibility": stage[0]}, stage[1])
         # The FLIP map beside the score (float32: its mean matches the stored flip to 1e-7), so the
-        # report's image grid reads it instead of computing FLIP again (README "Reports", "Speed").
+        # report's image grid reads it instead of computing FLIP again (docs/reports.md, "Speed").
         flip = {"flip": maps["flip"].astype(np.float32)} if "flip" in maps else None
         self.store.put("score", task.score_key, flip, {"metrics": metrics, "run": task.key})
         return RunOutcome(cast(RunMeta, meta), metrics, cache_hit=cached is not None)
 
     def definition_scores(self, task: RunTask, accessibility: np.ndarray, gbuffer_mask, ref) -> dict:
         """The errors against the method's own definition and after calibration (NaN where they do
-        not apply; README, "Scoring against the right reference")."""
+        not apply; docs/metrics.md, "Scoring against the right reference")."""
         from aobench.metrics import CALIBRATED_COLUMNS, NATIVE_COLUMNS, calibrated_metrics, native_metrics
 
         out = dict.fromkeys((*NATIVE_COLUMNS, *CALIBRATED_COLUMNS), float("nan"))

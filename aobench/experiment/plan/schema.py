@@ -51,10 +51,10 @@ class SceneEntry(_Strict):
     name: str | None = None  # a shipped scene (aobench/catalog.py)
     cameras: list[str] | None = None  # default: every camera of the scene
     resolution: Resolution | None = None  # overrides the cameras' resolution
-    # a camera path's frames to run (README "Experiment files"): [start, stop), every k-th from start
+    # a camera path's frames to run (docs/experiments.md, "Experiment files"): [start, stop), every k-th from start
     frames: tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=1)]] | None = None
     every: Annotated[int, Field(ge=1)] = 1
-    # a bare string in `scenes:` is a path when that file exists, else a shipped name (README "Scene files")
+    # a bare string in `scenes:` is a path when that file exists, else a shipped name (docs/scenes.md, "Scene files")
     _bare: bool = PrivateAttr(default=False)
     shorthand: ClassVar[str] = "a scene file or a shipped scene's name"
 
@@ -102,7 +102,7 @@ class SceneEntry(_Strict):
 
 
 class AOSpec(_Strict):
-    """The AO definition to score against; a list in any field sweeps it (README, "Experiment files")."""
+    """The AO definition to score against; a list in any field sweeps it (docs/experiments.md, "Experiment files")."""
 
     radius: Positive | Annotated[list[Positive], Field(min_length=1)] = DEFAULT_RADIUS
     falloff: Falloff | Annotated[list[Falloff], Field(min_length=1)] = DEFAULT_FALLOFF
@@ -119,7 +119,7 @@ class AOSpec(_Strict):
 
 
 class HeightfieldSpec(_Strict):
-    """The height-field reference (README, "Error decomposition"): the AO definition traced against
+    """The height-field reference (docs/metrics.md, "Error decomposition"): the AO definition traced against
     the G-buffer's depth, what a screen-space method could know at best."""
 
     enabled: bool = True
@@ -137,7 +137,7 @@ class ReferenceSpec(_Strict):
 
 
 class PostSpec(_Strict):
-    """A post pass run on the method's output (README, "Post passes")."""
+    """A post pass run on the method's output (docs/methods.md, "Post passes")."""
 
     name: str
     params: dict[str, Any] = {}
@@ -171,7 +171,7 @@ class TimingSpec(_Strict):
     rel_ci: Annotated[float, Field(gt=0, le=1)] = DEFAULT_REL_CI  # the median's 95% interval, relative
     time_limit_s: Positive = DEFAULT_TIME_LIMIT_S  # the watchdog of one method run; not part of any cache key
     clock: Literal["auto", "wall_finish", "gl_query", "wall"] = "auto"
-    # the ray executor: time on a host that runs several Ray nodes (README, "Ray"); not in any key
+    # the ray executor: time on a host that runs several Ray nodes (docs/ray.md, "Ray"); not in any key
     shared_host: Literal["refuse", "allow"] = "refuse"
 
     def measured(self) -> dict[str, Any]:
@@ -180,13 +180,13 @@ class TimingSpec(_Strict):
 
 
 class ReportSpec(_Strict):
-    """What the report tabulates (README, "Reports"): the equal-time budgets and equal-error targets."""
+    """What the report tabulates (docs/reports.md, "Reports"): the equal-time budgets and equal-error targets."""
 
     budgets_ms: Annotated[list[Positive], Field(min_length=1)] | None = None  # default 1, 2, 4, 8, 16
     errors: Annotated[list[Positive], Field(min_length=1)] | None = None  # default: the path tracer's errors
 
 
-# the error metrics a study may minimise: lower is better for each (README "Tuning")
+# the error metrics a study may minimise: lower is better for each (docs/tuning.md, "Tuning")
 Objective = Literal[
     "rmse", "mae", "mse", "mse_debiased", "relmse", "flip", "rmse_native", "mae_native", "rmse_calibrated",
     "rmse_hf", "mae_hf", "edges_rmse", "far_rmse", "border_rmse",
@@ -195,7 +195,7 @@ Objective = Literal[
 
 class SearchRange(_Strict):
     """Where a numeric parameter is searched: within its declared range unless low or high narrow it;
-    ``log`` default: on when the range spans two decades or more (README "Tuning")."""
+    ``log`` default: on when the range spans two decades or more (docs/tuning.md, "Tuning")."""
 
     low: float | None = None
     high: float | None = None
@@ -203,14 +203,14 @@ class SearchRange(_Strict):
 
 
 class SplitSpec(_Strict):
-    """A seeded split of the views into training and held-out test views, by scene (README "Tuning")."""
+    """A seeded split of the views into training and held-out test views, by scene (docs/tuning.md, "Tuning")."""
 
     test_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.3
     seed: Annotated[int, Field(ge=0)] = 0
 
 
 class TuneSpec(_Strict):
-    """``aobench tune``: which parameters to search, on which views, for which time budgets (README "Tuning")."""
+    """``aobench tune``: which parameters to search, on which views, for which time budgets (docs/tuning.md, "Tuning")."""
 
     # names (each in its declared range), or name: a range, or name: a list of values to choose from;
     # default: every numeric and choice parameter that is not the AO definition's or a seed

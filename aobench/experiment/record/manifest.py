@@ -60,7 +60,7 @@ def manifest_end(
 def calibration_summary(rows: list[dict]) -> dict[str, Any]:
     """The calibration kernel over the tasks this run timed (cached rows were timed earlier): its
     median, range, 10th and 90th percentiles and spread (p90 - p10) / median; a spread above
-    CALIBRATION_SPREAD_LIMIT marks the run's timings unreliable (README, "Timing")."""
+    CALIBRATION_SPREAD_LIMIT marks the run's timings unreliable (docs/timing.md, "Timing")."""
     import numpy as np
 
     from aobench.timing import CALIBRATION_SPREAD_LIMIT, calibration_spread

@@ -1,5 +1,5 @@
-"""The output folder: its default, its lock (one run at a time, README "Execution"), the names of
-the run folders made in it, and how a run in it is stopped (README "Interrupts")."""
+"""The output folder: its default, its lock (one run at a time, docs/experiments.md, "Execution"), the names of
+the run folders made in it, and how a run in it is stopped (docs/experiments.md, "Interrupts")."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from aobench.errors import UserError
 from aobench.fileio import writing
 
 EXIT_INTERRUPTED = 130
-DEFAULT_OUTPUT = "results"  # an experiment file's output: key when it has none (README, "Experiment files")
+DEFAULT_OUTPUT = "results"  # an experiment file's output: key when it has none (docs/experiments.md, "Experiment files")
 
 
 def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
@@ -53,7 +53,7 @@ def run_identity(run_id: str) -> dict[str, Any]:
 @contextmanager
 def output_lock(output: Path):
     """One run at a time per output folder: two runs sharing a machine time each other, and
-    share one store. A second run is refused (README, "Execution"); the lock dies with its
+    share one store. A second run is refused (docs/experiments.md, "Execution"); the lock dies with its
     process (kill -9 included), so a killed run never blocks the next."""
     output.mkdir(parents=True, exist_ok=True)
     path = output / ".lock"

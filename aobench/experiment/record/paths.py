@@ -3,7 +3,7 @@
 A path's frames are views of their own, each with its rows in results.parquet; what only the sequence
 shows (flicker, the spread over a static path, the error over the frames) is summarised here from what
 the workers stored (outputs, references, G-buffers), written to the run folder's ``paths.parquet``
-(aobench/results; README, "Per-path metrics"). The runner calls this once the rows are in.
+(aobench/results; docs/metrics.md, "Per-path metrics"). The runner calls this once the rows are in.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ everything that run folder depends on:
 
 ``replay`` checks all of it and then copies the entries' checked bytes into a new run folder, whose
 manifest says ``"replayed": true``; if anything differs or cannot be read it returns None and the
-command plans and runs as usual (README, "A cached rerun is replayed"). This module imports neither
+command plans and runs as usual (docs/experiments.md, "A cached rerun is replayed"). This module imports neither
 numpy nor pydantic: a replay costs a small part of a planned cached rerun, most of which was
 importing and validating.
 """
@@ -378,7 +378,7 @@ def _read_entries(record: dict[str, Any], store: ArtifactStore, stem: str):
 
 def _write(record, files, copies, output: Path, t_start: float) -> RunResult:
     """The run folder from the record's files and the entries' bytes; a run stopped meanwhile (Ctrl-C,
-    SIGTERM) keeps its folder with a manifest that says so, as a planned run's does (README "Interrupts")."""
+    SIGTERM) keeps its folder with a manifest that says so, as a planned run's does (docs/experiments.md, "Interrupts")."""
     from aobench.provenance import load_average
     from aobench.results.folder import write_manifest
 

@@ -10,7 +10,7 @@ class RunResult:
     """A finished run: its run folder, how many rows it has and how many failed, and its results
     table (pandas, one row per method run); unpacks as ``(table, run_dir)``. The table is read from
     the run folder's results.parquet when first asked for, so a caller that needs only the folder and
-    the counts (``aobench run --quiet``) never imports pandas (README, "Set-up: two commands")."""
+    the counts (``aobench run --quiet``) never imports pandas (docs/measurements.md, "The default experiment: a cold run and its cached reruns")."""
 
     def __init__(self, run_dir: Path | None, rows: int = 0, failures: int = 0, replayed: bool = False) -> None:
         self.run_dir = run_dir
