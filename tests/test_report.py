@@ -849,3 +849,30 @@ def test_the_decomposition_is_each_methods_best_setting_split_by_the_stored_refe
     assert figures == ["decomposition.svg"]  # one figure for the report, not one per view
     md = (run_dir / "report.md").read_text()
     assert "## Error decomposition" in md and "figures/decomposition.svg" in md
+
+
+def test_a_zip_that_repeats_a_value_keeps_every_setting_apart_and_counts_seeds_not_rows():
+    """directions [4, 8, 8, 16] zipped with steps [4, 4, 8, 8]: 8 x 4 and 8 x 8 are two settings and two
+    points (they were merged into one point labelled "2 seeds" with a band, though there is one seed);
+    a second seed of one setting is what "2 seeds" counts. Errors are made up: the test reads grouping."""
+    import pandas as pd
+
+    from aobench.report.analysis import sweeps
+
+    zipped = [(4, 4), (8, 4), (8, 8), (16, 8)]
+    rows = [{"directions": d, "steps": s, "seed": 0} for d, s in zipped] + [{"directions": 16, "steps": 8, "seed": 1}]
+    errors = [0.4, 0.3, 0.2, 0.1, 0.12]
+    table = pd.DataFrame({"method": "hbao", "params": [json.dumps(r) for r in rows], "rmse": errors})
+    spec = {"methods": [{"name": "hbao", "zip": [["directions", "steps"]]}]}
+    (sweep,) = sweeps(table, "rmse", spec)
+    assert sweep.parameter == "directions" and sweep.partners == ("steps",)
+    points = {(line.label, float(x)): (int(n), float(m)) for line in sweep.lines for x, n, m in zip(line.x, line.seeds, line.mean, strict=True)}
+    assert points == {
+        ("steps=4", 4.0): (1, 0.4),
+        ("steps=4", 8.0): (1, 0.3),
+        ("steps=8", 8.0): (1, 0.2),
+        ("steps=8", 16.0): (2, pytest.approx(0.11)),
+    }
+    # a zip without repeats keeps one line along the zipped pair, as before
+    (plain,) = sweeps(table.iloc[[0, 2, 3]], "rmse", spec)
+    assert [line.label for line in plain.lines] == ["hbao"] and list(plain.lines[0].seeds) == [1, 1, 1]

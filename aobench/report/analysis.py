@@ -382,7 +382,7 @@ class SweepLine:
     mean: np.ndarray
     low: np.ndarray  # min over seeds
     high: np.ndarray  # max over seeds
-    seeds: np.ndarray  # how many seeds (rows) per x
+    seeds: np.ndarray  # how many distinct seeds per x (a point is one setting; its rows differ by seed only)
     points_x: np.ndarray  # every row: x, error
     points_y: np.ndarray
 
@@ -431,14 +431,23 @@ def sweeps(method_rows, metric: str, spec: dict[str, Any]) -> list[Sweep]:
         group = partners.get(name, ())
         done |= {name, *group}
         others = [k for k in swept if k != name and k not in group and k not in SEED_PARAMS]
-        lines: dict[str, dict[float, list[float]]] = {}
+        # A point is one setting: every swept parameter but the seed fixed. A zip that repeats a value of
+        # ``name`` (directions [4, 8, 8, 16] with steps [4, 4, 8, 8]) puts two settings at one x; its
+        # partners then key the lines too, so that 8 x 4 and 8 x 8 stay two points.
+        partner_values: dict[float, set[tuple]] = {}
+        for setting in settings:
+            partner_values.setdefault(float(setting[name]), set()).add(tuple(_value_text(setting.get(g)) for g in group))
+        keys = others + (list(group) if any(len(v) > 1 for v in partner_values.values()) else [])
+        lines: dict[str, dict[float, list[tuple[tuple, float]]]] = {}
         for setting, err in zip(settings, errors, strict=True):
-            label = ", ".join(f"{k}={_value_text(setting.get(k))}" for k in others) or method
-            lines.setdefault(label, {}).setdefault(float(setting[name]), []).append(float(err))
+            label = ", ".join(f"{k}={_value_text(setting.get(k))}" for k in keys) or method
+            seed = tuple(_value_text(setting.get(k)) for k in SEED_PARAMS)
+            lines.setdefault(label, {}).setdefault(float(setting[name]), []).append((seed, float(err)))
         built = []
         for label, by_x in lines.items():
             xs = np.array(sorted(by_x))
-            values = [np.asarray(by_x[x]) for x in xs]
+            values = [np.asarray([e for _seed, e in by_x[x]]) for x in xs]
+            seeds = [len({seed for seed, _e in by_x[x]}) for x in xs]  # distinct seeds, not rows
             built.append(
                 SweepLine(
                     label,
@@ -446,7 +455,7 @@ def sweeps(method_rows, metric: str, spec: dict[str, Any]) -> list[Sweep]:
                     np.array([v.mean() for v in values]),
                     np.array([v.min() for v in values]),
                     np.array([v.max() for v in values]),
-                    np.array([len(v) for v in values]),
+                    np.array(seeds),
                     np.concatenate([[x] * len(v) for x, v in zip(xs, values, strict=True)]),
                     np.concatenate(values),
                 )
