@@ -18,6 +18,15 @@ from aobench.results.layout import MANIFEST, PATHS, RESULTS, ROWS, TUNE_KIND, TU
 from aobench.results.migrate import can_migrate, migrate_manifest, migrate_rows
 
 
+def check_kind(document: Any, where: str | Path, kind: str, what: str) -> dict[str, Any]:
+    """``document`` when it is a JSON object of ``kind`` (a run manifest, a tuning study, a stress
+    document); else one UserError naming ``where`` and the kind found."""
+    if not isinstance(document, dict) or document.get("kind") != kind:
+        found = document.get("kind") if isinstance(document, dict) else type(document).__name__
+        raise UserError(f"{where}: not {what} (kind {found!r}, expected {kind!r})")
+    return document
+
+
 def write_json(path: Path, data: dict) -> None:
     text = json.dumps(data, indent=2, default=str).encode()
     atomic_write(path, lambda fh: fh.write(text))
@@ -44,9 +53,7 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
         manifest = json.loads(manifest_file.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{manifest_file}: cannot read the manifest ({exc})") from None
-    if not isinstance(manifest, dict) or manifest.get("kind") != MANIFEST_KIND:
-        kind = manifest.get("kind") if isinstance(manifest, dict) else type(manifest).__name__
-        raise UserError(f"{manifest_file}: not an aobench run manifest (kind {kind!r}, expected {MANIFEST_KIND!r})")
+    manifest = check_kind(manifest, manifest_file, MANIFEST_KIND, "an aobench run manifest")
     version = manifest.get("schema_version")
     if version == SCHEMA_VERSION:
         return manifest
@@ -222,9 +229,7 @@ def read_tune_manifest(folder: Path) -> dict[str, Any]:
         manifest = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{folder}: not a complete tune output folder ({exc})") from None
-    if not isinstance(manifest, dict) or manifest.get("kind") != TUNE_KIND:
-        kind = manifest.get("kind") if isinstance(manifest, dict) else type(manifest).__name__
-        raise UserError(f"{path}: not an aobench tuning study (kind {kind!r}, expected {TUNE_KIND!r})")
+    manifest = check_kind(manifest, path, TUNE_KIND, "an aobench tuning study")
     version = manifest.setdefault("schema_version", 1)
     if not isinstance(version, int) or version > TUNE_SCHEMA_VERSION:
         raise UserError(

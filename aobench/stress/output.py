@@ -17,6 +17,7 @@ from typing import Any
 
 from aobench.errors import UserError
 from aobench.fileio import atomic_write
+from aobench.results.folder import check_kind
 from aobench.results.layout import STRESS_CSV, STRESS_JSON, STRESS_MARKDOWN
 from aobench.stress.runner import KIND, ROW_COLUMNS, SCHEMA_VERSION
 
@@ -39,9 +40,7 @@ TABLE_COLUMNS = (
 
 def check_document(doc: Any, where: str = "stress results") -> dict:
     """``doc`` if it is a stress document this code can read; UserError otherwise."""
-    if not isinstance(doc, dict) or doc.get("kind") != KIND:
-        kind = doc.get("kind") if isinstance(doc, dict) else type(doc).__name__
-        raise UserError(f"{where}: not an aobench stress document (kind {kind!r}, expected {KIND!r})")
+    doc = check_kind(doc, where, KIND, "an aobench stress document")
     version = doc.get("schema_version")
     if version != SCHEMA_VERSION:
         raise UserError(
