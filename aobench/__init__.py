@@ -24,8 +24,11 @@ def run(source, out=None, *, report=False, **options):
 
 def load(run_dir):
     """The results table (pandas) of a run folder, as ``run`` returned it: results.parquet, or for a run
-    that did not finish the rows of rows.jsonl. A UserError when ``run_dir`` is no run folder."""
-    from aobench.results.folder import read_manifest, read_results
+    that did not finish the rows of rows.jsonl. ``run_dir`` may name an experiment's folder
+    (``results/default``) or its ``latest`` pointer: the run that finished last in it (docs/experiments.md,
+    "The latest run"). A UserError when ``run_dir`` is no run folder."""
+    from aobench.results.folder import read_manifest, read_results, resolve_run_folder
 
+    run_dir = resolve_run_folder(run_dir)
     manifest = read_manifest(run_dir)
     return read_results(run_dir, tuple(manifest.get("metrics") or ()))[0]

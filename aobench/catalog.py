@@ -32,17 +32,37 @@ def names(kind: str) -> list[str]:
 
 
 def _unknown(kind: str, name: str) -> str:
-    return (
-        f"no shipped {NOUNS[kind]} named {name!r} "
-        f"(shipped {kind}, in {shipped_dir(kind)}: {', '.join(names(kind)) or 'none'})"
-    )
+    """'no shipped scene named 'bunnny'; did you mean 'bunny'?' (aobench/suggest.py), else the names
+    plainly, with where they live and how to list them."""
+    from aobench.suggest import did_you_mean
+
+    hint = did_you_mean(name, names(kind), what=f"the shipped {kind} are")
+    if "did you mean" not in hint:
+        hint += f" (in {shipped_dir(kind)}; `aobench list` lists them)"
+    return f"no shipped {NOUNS[kind]} named {name!r}{hint}"
+
+
+def _placed(where: str, name: str) -> str:
+    """``where`` ("exp.yaml: scenes[0].name", a file and a key path) with the line and column of that key's
+    value in the file ("exp.yaml:3:13: scenes[0].name"), as every YAML error of aobench; as it is when it
+    names no readable file or the key is not there (docs/cli.md, "Errors in input")."""
+    import re
+
+    label, sep, dotted = where.partition(": ")
+    if not sep or not label.endswith((".yaml", ".yml")) or not Path(label).is_file():
+        return where
+    from aobench.scene.messages import compose_file, position
+
+    loc = tuple(int(i) if i else k for k, i in re.findall(r"([A-Za-z_]\w*)|\[(\d+)\]", dotted))
+    placed = position(label, compose_file(label), loc, value=name)
+    return f"{placed}: {dotted}"
 
 
 def shipped(kind: str, name: str, where: str) -> Path:
-    """The shipped file called ``name``, or one error naming ``where`` and listing the shipped names."""
+    """The shipped file called ``name``, or one error naming ``where`` and the closest shipped names."""
     if name in names(kind):
         return shipped_dir(kind) / f"{name}.yaml"
-    raise ConfigError(f"{where}: {_unknown(kind, name)}")
+    raise ConfigError(f"{_placed(where, name)}: {_unknown(kind, name)}")
 
 
 def find(
@@ -53,7 +73,7 @@ def find(
     The order (docs/scenes.md, "Scene files"): a file that exists at ``base / ref`` (base: the current folder)
     wins; a ``ref`` ending in .yaml or .yml or holding a / is a path even when missing (so is every
     ``ref`` when not ``by_name``), returned for its reader to report; otherwise a shipped name;
-    otherwise one error that lists the shipped names.
+    otherwise one error that suggests the closest shipped names.
     """
     ref = str(ref)
     path = Path(ref) if base is None else (base / ref).resolve()
@@ -62,4 +82,4 @@ def find(
     where = where or f"{NOUNS[kind]} {ref!r}"
     if ref in names(kind):
         return shipped_dir(kind) / f"{ref}.yaml", True
-    raise ConfigError(f"{where}: no file {path.resolve()}, and {_unknown(kind, ref)}")
+    raise ConfigError(f"{_placed(where, ref)}: no file {path.resolve()}, and {_unknown(kind, ref)}")

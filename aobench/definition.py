@@ -20,8 +20,8 @@ if TYPE_CHECKING:  # numpy is imported where it is used: the command line's pars
 # line, the methods' declarations, the shaders' codes and the report read them from here.
 Falloff = Literal["none", "linear", "quadratic"]
 Weighting = Literal["uniform", "cosine"]
-# The names in order: a shader's AO_FALLOFF / AO_WEIGHTING code and the height-field kernel's falloff
-# code are indices into these (aobench/methods/screen_pass.py, aobench/reference/heightfield_kernel.py).
+# The names in order: a shader's AO_FALLOFF / AO_WEIGHTING code is an index into these
+# (aobench/methods/screen_pass.py).
 FALLOFFS: tuple[Falloff, ...] = get_args(Falloff)
 WEIGHTINGS: tuple[Weighting, ...] = get_args(Weighting)
 

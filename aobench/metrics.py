@@ -4,11 +4,11 @@ Every metric is one entry of the registry ``METRICS`` (name -> :class:`Metric`):
 dtype, a one-line meaning with the formula or source, the region it is restricted to (if any), and
 the function that computes it from one family's inputs. The results table's score columns and their
 dtypes (``aobench.results.contract``), the lists ``METRIC_COLUMNS``, ``NATIVE_COLUMNS``,
-``CALIBRATED_COLUMNS``, ``HEIGHTFIELD_COLUMNS`` and ``INTEGER_COLUMNS``, and the table of
+``CALIBRATED_COLUMNS``, ``HEIGHTFIELD_COLUMNS``, ``SPLIT_COLUMNS`` and ``INTEGER_COLUMNS``, and the table of
 docs/metrics.md (``metrics_table``) are all derived from it. Adding a metric is one decorated
 function below.
 
-The four families, each computed by one function over the registry:
+The five families, each computed by one function over the registry:
 
 - ``compute_metrics``: every row, over **hit pixels only**: the caller passes ``mask``, the pixels hit
   in both the G-buffer and the reference. Background never enters a score, not even through a filter
@@ -19,14 +19,15 @@ The four families, each computed by one function over the registry:
   gives NaN metrics and zero counts.
 - ``native_metrics``: against the reference of the definition a method declares it estimates.
 - ``calibrated_metrics``: an obscurance method's error after the best global power remap.
-- ``heightfield_metrics``: the error decomposition against the height-field reference.
+- ``heightfield_metrics``: against the height-field reference, the bound of depth-buffer methods.
+- ``split_metrics``: the error split against the setting's converged limit, which adds up to ``mse``.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from pathlib import Path
@@ -130,6 +131,12 @@ FAMILIES: Mapping[str, Family] = MappingProxyType(
                 "heightfield_metrics",
                 "rows of GL methods where the view has a height-field reference, over the pixels hit in the "
                 "G-buffer and in both references; NaN elsewhere",
+            ),
+            Family(
+                "split",
+                "split_metrics",
+                "rows of GL methods that declare sample parameters, l being the setting's converged limit, over "
+                "exactly the pixels of mse; NaN elsewhere (Mitsuba methods, temporal pipelines)",
             ),
         )
     }
@@ -371,7 +378,7 @@ def _ssim_metric(s: _Image) -> float:
     "flip",
     float,
     "mean LDR-FLIP (Andersson et al. 2020, flip-evaluator) of the grey images over the scored pixels; "
-    "NaN without flip-evaluator",
+    "computed only where the experiment's metrics: names it (or is all), NaN elsewhere and without flip-evaluator",
 )
 def _flip_metric(s: _Image) -> float:
     return math.nan if s.filled is None else _flip(*s.filled, s.scored, s.maps)
@@ -485,15 +492,20 @@ def _calibration_power(s: _Calibration) -> float:
 
 
 # ---------------------------------------------------------------------------------------------------
-# heightfield_metrics: the error decomposition of a screen-space method
+# heightfield_metrics: against the height-field reference, the bound of depth-buffer methods
 # ---------------------------------------------------------------------------------------------------
 
 
 class _Heightfield:
-    """heightfield_metrics' inputs over ``mask`` (hit in the G-buffer and in both references): the
-    estimator error (against the height-field reference: what the method makes of the depth buffer),
-    the view's representation error (height-field reference against the path-traced one: what no depth
-    buffer holds), the pixels where the two references differ by more than REPRESENTATION_THRESHOLD."""
+    """heightfield_metrics' inputs over ``mask`` (hit in the G-buffer and in both references): the error
+    against the height-field reference, the AO definition traced against the depth buffer with the
+    reference's thickness assumption: the best answer any depth-buffer method making that assumption
+    could reach. It is not a part of the method's error: a method need not make that assumption (a
+    horizon method's falloff is evaluated at the sample's 3-D distance, so it never counts the halo an
+    infinitely thick height field puts behind a silhouette), and ``rmse_hf`` can exceed ``rmse``. The
+    parts that add up to ``mse`` are the split's (``split_metrics``; docs/metrics.md, "The error split").
+    Also the view's height-field gap (height-field reference against the path-traced one) and the pixels
+    where the two references differ by more than REPRESENTATION_THRESHOLD."""
 
     def __init__(self, estimate: np.ndarray, heightfield: np.ndarray, reference: np.ndarray, mask: np.ndarray):
         self.finite: np.ndarray = mask & np.isfinite(estimate)
@@ -504,7 +516,11 @@ class _Heightfield:
 
 
 @metric(
-    "rmse_hf", float, "sqrt(mean((e - r_hf)^2)) against the height-field reference: the estimator error", "heightfield"
+    "rmse_hf",
+    float,
+    "sqrt(mean((e - r_hf)^2)) against the height-field reference (the bound of depth-buffer methods with its "
+    "thickness assumption; not a part of the error split)",
+    "heightfield",
 )
 def _rmse_hf(s: _Heightfield) -> float:
     return _rmse(s.to_hf)
@@ -523,7 +539,8 @@ def _bias_hf(s: _Heightfield) -> float:
 @metric(
     "repr_rmse",
     float,
-    "sqrt(mean((r_hf - r)^2)): the view's representation error, which no depth buffer can remove",
+    "sqrt(mean((r_hf - r)^2)): how far that bound is from the mesh; no depth-buffer method with the "
+    "height field's thickness assumption gets closer on average (not a part of the error split)",
     "heightfield",
 )
 def _repr_rmse(s: _Heightfield) -> float:
@@ -555,6 +572,103 @@ def _rmse_repr_out(s: _Heightfield) -> float:
     return _rmse(s.error[~s.representation & s.finite])
 
 
+# ---------------------------------------------------------------------------------------------------
+# split_metrics: the error split against the setting's converged limit
+# ---------------------------------------------------------------------------------------------------
+
+
+class _Split:
+    """split_metrics' inputs over the scored pixels of compute_metrics (``mask`` & finite estimate),
+    so that mse = rmse_sampling^2 + rmse_model^2 + mse_cross exactly: with e - r = (e - l) + (l - r),
+    mean((e - r)^2) = mean((e - l)^2) + mean((l - r)^2) + 2 mean((e - l)(l - r)) (docs/metrics.md,
+    "The error split"). A limit that is not finite on a scored pixel gives NaN parts (the identity
+    could not hold); ``info`` is the limit's record (aobench/experiment/execute/limit.py)."""
+
+    def __init__(self, estimate, limit, reference, mask, info: Mapping[str, Any]) -> None:
+        estimate = np.asarray(estimate, dtype=np.float64)  # float64 as compute_metrics reads it
+        scored = np.asarray(mask, dtype=bool) & np.isfinite(estimate)
+        e = estimate[scored]
+        lim = np.asarray(limit, dtype=np.float64)[scored]
+        r = np.asarray(reference, dtype=np.float64)[scored]
+        self.valid: bool = bool(np.all(np.isfinite(lim)))
+        self.sampling: np.ndarray = e - lim
+        self.model: np.ndarray = lim - r
+        self.info = info
+
+    def mean(self, values: np.ndarray) -> float:
+        return _mean(values) if self.valid else math.nan
+
+
+@metric(
+    "rmse_sampling",
+    float,
+    "sqrt(mean((e - l)^2)) against the setting's converged limit l (the same method at converged sample "
+    "counts): what more samples would buy",
+    "split",
+)
+def _rmse_sampling(s: _Split) -> float:
+    mse = s.mean(s.sampling**2)
+    return math.sqrt(mse) if math.isfinite(mse) else math.nan
+
+
+@metric(
+    "rmse_model",
+    float,
+    "sqrt(mean((l - r)^2)): the limit against the mesh reference, what no sample count fixes",
+    "split",
+)
+def _rmse_model(s: _Split) -> float:
+    mse = s.mean(s.model**2)
+    return math.sqrt(mse) if math.isfinite(mse) else math.nan
+
+
+@metric(
+    "mse_cross",
+    float,
+    "2 mean((e - l)(l - r)), so that mse = rmse_sampling^2 + rmse_model^2 + mse_cross exactly",
+    "split",
+)
+def _mse_cross(s: _Split) -> float:
+    return 2.0 * s.mean(s.sampling * s.model)
+
+
+@metric(
+    "limit_change",
+    float,
+    "RMS change of the limit's last doubling of samples over the scored pixels: below noise_floor when it converged",
+    "split",
+)
+def _limit_change(s: _Split) -> float:
+    return float(s.info.get("change", math.nan))
+
+
+@metric(
+    "limit_converged",
+    int,
+    "1 when the last doubling changed the limit by less than noise_floor; 0 when the sample counts reached "
+    "their range maximum and the seeds their cap first (the last rung is the limit)",
+    "split",
+)
+def _limit_converged(s: _Split) -> int:
+    return int(bool(s.info.get("converged", False)))
+
+
+@metric(
+    "limit_scale",
+    int,
+    "the limit's sample counts as a factor of the method's declared defaults, before clamping to their "
+    "ranges (the counts themselves: the limit's store entry, params)",
+    "split",
+)
+def _limit_scale(s: _Split) -> int:
+    return int(s.info.get("scale", 1))
+
+
+@metric("limit_seeds", int, "renders with consecutive seeds averaged into the limit (1: one seed)", "split")
+def _limit_seeds(s: _Split) -> int:
+    return int(s.info.get("seeds", 1))
+
+
 METRICS: Mapping[str, Metric] = _build_registry()
 """Every metric by column name, in the order of the results table's score columns."""
 
@@ -572,6 +686,7 @@ METRIC_COLUMNS: tuple[str, ...] = columns("image")
 NATIVE_COLUMNS: tuple[str, ...] = columns("native")
 CALIBRATED_COLUMNS: tuple[str, ...] = columns("calibrated")
 HEIGHTFIELD_COLUMNS: tuple[str, ...] = columns("heightfield")
+SPLIT_COLUMNS: tuple[str, ...] = columns("split")
 
 INTEGER_COLUMNS: frozenset[str] = frozenset(name for name, m in METRICS.items() if m.dtype is int)
 """The columns that hold counts (Python ints); every other column is a Python float."""
@@ -583,11 +698,17 @@ def score_columns(chosen: tuple[str, ...] | None = None) -> tuple[str, ...]:
     return tuple(name for name, m in METRICS.items() if m.family != "image" or chosen is None or name in chosen)
 
 
-def _score(family: str, inputs: Any) -> dict[str, float | int]:
-    """Every metric of ``family`` over ``inputs``, in column order."""
+ON_REQUEST: tuple[str, ...] = ("flip",)
+"""The ``compute_metrics`` columns computed only where an experiment's ``metrics:`` names them (or is
+``all``), NaN elsewhere: FLIP costs more per row than every other metric together (docs/measurements.md,
+"FLIP only where it is read (2026-12-24)"), and the report computes it for the rows it shows (aobench/report/flip.py)."""
+
+
+def _score(family: str, inputs: Any, without: Collection[str] = ()) -> dict[str, float | int]:
+    """Every metric of ``family`` over ``inputs``, in column order; those in ``without`` NaN, not computed."""
     out: dict[str, float | int] = {}
     for name in columns(family):  # a loop, not a comprehension: _warn_no_flip's stacklevel counts frames
-        out[name] = METRICS[name].compute(inputs)
+        out[name] = math.nan if name in without else METRICS[name].compute(inputs)
     return out
 
 
@@ -603,6 +724,7 @@ def compute_metrics(
     mask: np.ndarray,
     view_depth: np.ndarray | None = None,
     maps: dict[str, np.ndarray] | None = None,
+    without: Collection[str] = (),
 ) -> dict[str, float | int]:
     """Error metrics of ``estimate`` against ``reference`` over the ``mask`` pixels.
 
@@ -614,7 +736,12 @@ def compute_metrics(
     pixels without it). Returns the keys of ``METRIC_COLUMNS``, in that order. ``maps``: a dict
     that receives ``flip``, the per-pixel map whose mean is the ``flip`` metric (``flip_map``'s,
     NaN off the scored pixels), where FLIP was computed: the worker stores it for the report.
+    ``without``: columns of ``METRIC_COLUMNS`` left NaN, not computed (the worker passes the
+    ``ON_REQUEST`` metrics the experiment did not ask for; docs/metrics.md, "Metrics").
     """
+    unknown = sorted(set(without) - set(METRIC_COLUMNS))
+    if unknown:
+        raise ValueError(f"without: unknown metrics {unknown} (known: {list(METRIC_COLUMNS)})")
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.dtype != np.bool_:
         raise ValueError(f"mask must be a 2-D bool array, got {mask.dtype} with shape {mask.shape}")
@@ -628,7 +755,7 @@ def compute_metrics(
         bad = int(np.count_nonzero(mask & ~np.isfinite(array)))
         if bad:
             raise ValueError(f"{name} is not finite on {bad} mask pixels: pass the intersection of the hit masks")
-    return _score("image", _Image(estimate, reference, reference_stderr, mask, depth, maps))
+    return _score("image", _Image(estimate, reference, reference_stderr, mask, depth, maps), without)
 
 
 def native_metrics(estimate: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> dict[str, float | int]:
@@ -651,6 +778,16 @@ def heightfield_metrics(
     return _score("heightfield", _Heightfield(estimate, heightfield, reference, mask))
 
 
+def split_metrics(
+    estimate: np.ndarray, limit: np.ndarray, reference: np.ndarray, mask: np.ndarray, info: Mapping[str, Any]
+) -> dict[str, float | int]:
+    """SPLIT_COLUMNS: ``estimate`` against its converged ``limit`` and the limit against ``reference``,
+    over the ``mask`` pixels (the mask compute_metrics was given) whose estimate is finite, so that the
+    parts add up to compute_metrics' ``mse`` (``_Split``); ``info``: the limit's record (converged,
+    change, scale, seeds)."""
+    return _score("split", _Split(estimate, limit, reference, mask, info))
+
+
 # ---------------------------------------------------------------------------------------------------
 # The metric table of docs/metrics.md
 # ---------------------------------------------------------------------------------------------------
@@ -663,7 +800,8 @@ TABLE_NOTE = (
 )
 TABLE_LEGEND = (
     "e: the method's accessibility; r: the path-traced reference's, of the experiment's AO definition; "
-    "stderr: the reference's per-pixel standard error; r_hf: the height-field reference's. Hit pixels: hit "
+    "stderr: the reference's per-pixel standard error; r_hf: the height-field reference's; l: the setting's "
+    "converged limit's (docs/metrics.md, 'The error split'). Hit pixels: hit "
     "in both the G-buffer and the reference; scored pixels: the hit pixels whose estimate is finite. A "
     "column with no pixels to score is NaN (a count is 0). Which rows have each function's columns:"
 )

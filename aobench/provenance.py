@@ -53,6 +53,69 @@ def machine() -> dict[str, Any]:
     return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.system(), "python": platform.python_version()}
 
 
+NVIDIA_SMI_FIELDS = (
+    "name",
+    "driver_version",
+    "clocks.sm",
+    "clocks.mem",
+    "clocks.max.sm",
+    "clocks.max.mem",
+    "pstate",
+    "power.limit",
+    "temperature.gpu",
+)
+
+
+def gpu(ctx) -> dict[str, Any]:
+    """The GPU a GL context renders on: its GL vendor, renderer and version strings, and, on NVIDIA
+    where ``nvidia-smi`` is installed, each visible GPU's name, driver and clocks (MHz, current and
+    maximum; read once, when the worker starts: a GPU's clocks move with its load and temperature).
+    Empty on a CPU rasterizer (llvmpipe), so a CPU machine's provenance is what it was."""
+    from aobench.runtime.gl import gl_renderer, is_software_renderer
+
+    renderer = gl_renderer(ctx)
+    if is_software_renderer(renderer):
+        return {}
+    out: dict[str, Any] = {
+        "gl_vendor": str(ctx.info.get("GL_VENDOR", "unknown")),
+        "gl_renderer": renderer,
+        "gl_version": str(ctx.info.get("GL_VERSION", "unknown")),
+    }
+    boards = nvidia_smi()
+    if boards:
+        out["nvidia"] = boards
+    return out
+
+
+def nvidia_smi() -> list[dict[str, str]]:
+    """Each GPU ``nvidia-smi`` lists (those in CUDA_VISIBLE_DEVICES, where it is set) with
+    NVIDIA_SMI_FIELDS; empty without nvidia-smi or when it fails."""
+    import shutil
+
+    tool = shutil.which("nvidia-smi")
+    if tool is None:
+        return []
+    command = [tool, f"--query-gpu={','.join(NVIDIA_SMI_FIELDS)}", "--format=csv,noheader,nounits"]
+    visible = os.environ.get("CUDA_VISIBLE_DEVICES", "").strip()
+    if visible:
+        command.append(f"--id={visible}")
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return []
+    if done.returncode != 0:
+        return []
+    rows = [[cell.strip() for cell in line.split(",")] for line in done.stdout.splitlines() if line.strip()]
+    return [dict(zip(NVIDIA_SMI_FIELDS, row, strict=False)) for row in rows]
+
+
+def machine_with_gpu(ctx) -> dict[str, Any]:
+    """:func:`machine` and, on a GPU, the GPU (:func:`gpu`) under ``"gpu"``: what a run row's
+    ``machine`` column records."""
+    found = gpu(ctx)
+    return {**machine(), **({"gpu": found} if found else {})}
+
+
 def git_commit() -> str | None:
     try:
         here = Path(__file__).resolve().parent

@@ -2,20 +2,30 @@
 
 Each timed task runs ``repeats`` timed repetitions after its warm-up, then keeps repeating until
 the 95% bootstrap interval of the median is narrower than ``rel_ci`` of the median on each side,
-or ``max_repeats`` is reached. Just before it, the worker times a fixed calibration kernel (the
-same GL draw every time) and reads the load average, so contention shows as a number beside
-each time instead of as unexplained drift. :func:`timed_loop` is that protocol, the one loop the
-worker, `aobench render` and the benchmarks time with.
+or ``max_repeats`` is reached. Just before it, the worker reads the load average and the latest
+reading of a fixed calibration kernel (the same GL draw every time), taken again once it is older
+than :data:`CALIBRATION_INTERVAL_S` (:class:`CalibrationSchedule`), so contention shows as a number
+beside each time instead of as unexplained drift; the machine's quiet reading of the same kernel
+(:class:`QuietFigure`) turns it into a load-corrected time (:func:`load_corrected`; docs/timing.md,
+"Load-corrected time"). :func:`timed_loop` is that protocol, the one loop the worker, `aobench
+render` and the benchmarks time with.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
+import math
+import os
 import statistics
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -158,6 +168,276 @@ class CalibrationKernel:
         return self._draw()
 
 
+# ---------------------------------------------------------------- calibration at the rate load changes
+#
+# Timed before every task, the kernel cost as much as every timed method pass together (20 ms per
+# task). Load changes when other processes start or stop, not per task: the kernel is read at most
+# every CALIBRATION_INTERVAL_S, interleaved with the timed rows, and each row carries the latest
+# reading (docs/timing.md, "Calibration and load"). 5 s is the period at which Linux itself samples
+# the run queue for the load average (LOAD_FREQ, kernel/sched/loadavg.c) and costs about 1% of the
+# default run (docs/measurements.md, "The load-corrected time and the calibration's cadence"); where
+# load changes faster, AOBENCH_CALIBRATION_INTERVAL_S=0 reads it before every task.
+
+CALIBRATION_INTERVAL_S = 5.0
+# One reading now stands for every row timed within the interval, so it is the median of a few draws:
+# a draw slowed by one preemption no longer decides several rows' corrections.
+CALIBRATION_DRAWS = 3
+# Overrides CALIBRATION_INTERVAL_S (seconds; 0 reads the kernel before every timed task), for
+# benchmarks that compare the cadences (benchmarks/bench_load.py).
+CALIBRATION_INTERVAL_ENV = "AOBENCH_CALIBRATION_INTERVAL_S"
+
+
+def calibration_interval() -> float:
+    """:data:`CALIBRATION_INTERVAL_ENV` when set to a number >= 0, else :data:`CALIBRATION_INTERVAL_S`."""
+    value = os.environ.get(CALIBRATION_INTERVAL_ENV, "").strip()
+    if not value:
+        return CALIBRATION_INTERVAL_S
+    try:
+        interval = float(value)
+    except ValueError:
+        interval = math.nan
+    if not interval >= 0.0:  # NaN fails too
+        from aobench.errors import UserError
+
+        raise UserError(f"{CALIBRATION_INTERVAL_ENV}={value!r} is not a number of seconds >= 0")
+    return interval
+
+
+@dataclass(frozen=True)
+class CalibrationReading:
+    """One reading of the kernel: the median of its draws (ms), the draws, and when it ended
+    (the schedule's clock, seconds)."""
+
+    ms: float
+    draws_ms: tuple[float, ...]
+    at: float
+
+
+class CalibrationSchedule:
+    """The kernel read at most every ``interval_s`` seconds: :meth:`reading` gives the latest reading,
+    taking a new one (``draws`` draws, their median) when there is none yet or it is ``interval_s``
+    old. ``draws`` counts the kernel's calls, ``readings`` the readings taken."""
+
+    def __init__(
+        self,
+        kernel,
+        interval_s: float | None = None,
+        draws: int = CALIBRATION_DRAWS,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.kernel = kernel
+        self.interval_s = calibration_interval() if interval_s is None else float(interval_s)
+        self.draws_per_reading = int(draws)
+        self.clock = clock
+        self.last: CalibrationReading | None = None
+        self.readings = 0
+        self.draws = 0
+
+    def reading(self) -> tuple[CalibrationReading, bool]:
+        """(the latest reading, whether it was taken by this call)."""
+        if self.last is not None and self.clock() - self.last.at < self.interval_s:
+            return self.last, False
+        draws = tuple(self.kernel.time_ms() for _ in range(self.draws_per_reading))
+        self.draws += len(draws)
+        self.readings += 1
+        self.last = CalibrationReading(statistics.median(draws), draws, self.clock())
+        return self.last, True
+
+
+# ---------------------------------------------------------------- the machine's quiet figure
+#
+# The load-corrected time is time x quiet / calibration: what the row would have taken on this machine
+# when it is quiet, assuming the method slows down by as much as the kernel does (both are llvmpipe
+# work on the same cores). The quiet figure belongs to the machine, the GL renderer and the kernel, not
+# to an output folder: it lives in a small JSON file in the per-user cache, keyed by their fingerprint
+# (docs/timing.md, "Load-corrected time").
+
+QUIET_FILE_ENV = "AOBENCH_CALIBRATION_FILE"  # the file instead of <cache>/calibration.json; "none": no quiet figure
+QUIET_FILE_FORMAT = 1
+# A dedicated measurement when the file has no figure for this machine: the median of this many
+# back-to-back draws, the statistic a reading is (a median of draws), over a longer stretch.
+QUIET_DRAWS = 15
+# A reading lower than the stored figure by more than this replaces it (the figure was measured under
+# load). Half of CALIBRATION_SPREAD_LIMIT: the readings of a run that counts as reliable lie within
+# about this of their median, and a smaller margin would walk the figure down to the fastest tail of
+# quiet readings, run after run.
+QUIET_LOWER_BY = CALIBRATION_SPREAD_LIMIT / 2
+
+
+def quiet_file() -> Path | None:
+    """Where the quiet figures are kept: ``AOBENCH_CALIBRATION_FILE``, else ``calibration.json`` in
+    aobench's cache folder (``$AOBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/aobench``, else
+    ``~/.cache/aobench``; docs/scenes.md); None when the variable says ``none`` (no quiet figure: the
+    corrected times are NaN)."""
+    value = os.environ.get(QUIET_FILE_ENV, "").strip()
+    if value.lower() == "none":
+        return None
+    if value:
+        return Path(value)
+    from aobench.scene.meshio import cache_dir
+
+    return cache_dir() / "calibration.json"
+
+
+def kernel_signature() -> list[int]:
+    """What fixes the kernel's work: a change to it makes old quiet figures another kernel's."""
+    return [*CALIBRATION_SIZE, CALIBRATION_ITERATIONS]
+
+
+def quiet_key(machine: dict[str, Any], renderer: str) -> str:
+    """The fingerprint a quiet figure is kept under: the machine (aobench.provenance.machine), the GL
+    renderer and the kernel, hashed (the entry repeats them in clear)."""
+    text = json.dumps({"machine": machine, "renderer": renderer, "kernel": kernel_signature()}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class QuietFigure:
+    """The kernel's time on a quiet machine (ms), how it was measured (``dedicated``: the median of
+    QUIET_DRAWS back-to-back draws; ``lower reading``: a run's reading that undercut the stored figure
+    by more than QUIET_LOWER_BY), when (ISO 8601, UTC) and at what 1-minute load average."""
+
+    ms: float
+    source: str
+    measured: str
+    load_avg: float
+
+    FIELDS = ("quiet_ms", "source", "measured", "load_avg")  # an entry's keys for it
+
+    def entry(self) -> dict[str, Any]:
+        return dict(zip(self.FIELDS, (self.ms, self.source, self.measured, self.load_avg), strict=True))
+
+
+def read_quiet_file(path: Path) -> dict[str, Any]:
+    """The file's figures by key ({} when it is missing or not a quiet-figure file: it is a cache)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict) or data.get("format") != QUIET_FILE_FORMAT:
+        return {}
+    if not isinstance(data.get("figures"), dict):
+        return {}
+    return data["figures"]
+
+
+def read_quiet(path: Path, key: str) -> QuietFigure | None:
+    """The figure kept under ``key``, or None (missing, or not a positive finite time)."""
+    entry = read_quiet_file(path).get(key)
+    if not isinstance(entry, dict):
+        return None
+    try:
+        figure = QuietFigure(
+            float(entry["quiet_ms"]), str(entry["source"]), str(entry["measured"]), float(entry["load_avg"])
+        )
+    except (TypeError, KeyError, ValueError):
+        return None
+    return figure if math.isfinite(figure.ms) and figure.ms > 0 else None
+
+
+# Figures a key's entry remembers after they were replaced, so that a run folder's manifest can still
+# say how the figure its rows used was measured (aobench/experiment/record/manifest.py quiet_summary).
+QUIET_HISTORY = 8
+
+
+def write_quiet(path: Path, key: str, figure: QuietFigure, machine: dict[str, Any], renderer: str) -> None:
+    """Keep ``figure`` under ``key`` (the other keys' figures stay; the one it replaces goes to the
+    entry's ``replaced``, the latest QUIET_HISTORY), written atomically."""
+    from aobench.fileio import atomic_write
+
+    figures = dict(read_quiet_file(path))
+    old = figures.get(key)
+    replaced = []
+    if isinstance(old, dict):
+        earlier = old.get("replaced")
+        replaced = [e for e in earlier if isinstance(e, dict)] if isinstance(earlier, list) else []
+        replaced = [*replaced, {k: old.get(k) for k in QuietFigure.FIELDS}][-QUIET_HISTORY:]
+    figures[key] = {
+        **figure.entry(),
+        "machine": machine,
+        "renderer": renderer,
+        "kernel": kernel_signature(),
+        "replaced": replaced,
+    }
+    text = json.dumps({"format": QUIET_FILE_FORMAT, "figures": figures}, indent=1, sort_keys=True) + "\n"
+    atomic_write(path, lambda fh: fh.write(text.encode()))
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+class MachineQuiet:
+    """The quiet figure a worker corrects its rows by: the file's figure for this machine and renderer,
+    else a dedicated measurement made now and kept. ``figure`` stays what it was when the worker
+    started, so every row a worker times uses one figure; :meth:`observe` lowers the kept figure for
+    later workers when a reading undercuts it by more than QUIET_LOWER_BY (the lowest calibration seen
+    on the machine, discounting the scatter of quiet readings). ``figure`` is None without a file
+    (``AOBENCH_CALIBRATION_FILE=none``). A file that cannot be written is left as it is (a cache): the
+    measured figure is still used."""
+
+    def __init__(self, kernel, machine: dict[str, Any], renderer: str, path: Path | None) -> None:
+        """``path``: the quiet-figure file (:func:`quiet_file`), None for none."""
+        from aobench.provenance import load_average
+
+        self.path = Path(path) if path is not None else None
+        self.key = quiet_key(machine, renderer)
+        self.machine, self.renderer = machine, renderer
+        self.figure: QuietFigure | None = None
+        self.kept: QuietFigure | None = None
+        if self.path is None:
+            return
+        figure = read_quiet(self.path, self.key)
+        if figure is None:
+            load = load_average()
+            draws = [kernel.time_ms() for _ in range(QUIET_DRAWS)]
+            figure = QuietFigure(statistics.median(draws), "dedicated", _now(), load)
+            self._keep(figure)
+            cores = machine.get("cores") or 1
+            if load > cores / 2:  # not quiet: say so once, where the figure is made
+                print(
+                    f"aobench: warning: the quiet calibration figure ({figure.ms:.1f} ms) was measured at load "
+                    f"average {load:.2f} on {cores} cores; a later lower reading replaces it "
+                    '(docs/timing.md, "Load-corrected time")',
+                    file=sys.stderr,
+                )
+        self.figure = self.kept = figure
+
+    def _keep(self, figure: QuietFigure) -> None:
+        if self.path is None:
+            return
+        try:
+            write_quiet(self.path, self.key, figure, self.machine, self.renderer)
+        except OSError as exc:
+            print(f"aobench: warning: the quiet calibration figure was not kept in {self.path}: {exc}", file=sys.stderr)
+        self.kept = figure
+
+    def observe(self, reading_ms: float, load_avg: float) -> None:
+        """A new reading of this worker's kernel: kept as the figure when it undercuts the kept one."""
+        if self.kept is not None and math.isfinite(reading_ms) and reading_ms < self.kept.ms * (1.0 - QUIET_LOWER_BY):
+            self._keep(QuietFigure(reading_ms, "lower reading", _now(), load_avg))
+
+    @property
+    def ms(self) -> float:
+        """The figure in ms, NaN without one."""
+        return self.figure.ms if self.figure is not None else math.nan
+
+
+def load_corrected(stats: dict[str, float | int], calibration_ms: float, quiet_ms: float) -> dict[str, float]:
+    """The load-corrected median and its interval: ``stats`` (:func:`timing_stats`) x quiet /
+    calibration, and the quiet figure used; NaN when either figure is missing. The interval is the raw
+    one scaled: it does not include the calibration reading's own scatter (docs/timing.md,
+    "Load-corrected time")."""
+    ok = all(isinstance(v, int | float) and math.isfinite(v) and v > 0 for v in (calibration_ms, quiet_ms))
+    scale = quiet_ms / calibration_ms if ok else math.nan
+    return {
+        "time_ms_corrected": float(stats["time_ms_median"]) * scale,
+        "time_ms_corrected_ci_low": float(stats["time_ms_ci_low"]) * scale,
+        "time_ms_corrected_ci_high": float(stats["time_ms_ci_high"]) * scale,
+        "calibration_quiet_ms": float(quiet_ms),
+    }
+
+
 # ---------------------------------------------------------------- the timed loop
 #
 # The one loop every timed figure of aobench comes from: the worker's runs (`aobench run`),
@@ -187,7 +467,10 @@ def time_passes(ctx, passes, clock: str) -> float:
 @dataclass(frozen=True)
 class LoopTimes:
     """What :func:`timed_loop` measured, in ms; ``load_avg`` and ``calibration_ms`` were read after
-    the warm-up, just before the timed runs (``calibration_ms`` NaN without a calibration kernel)."""
+    the warm-up, just before the timed runs (``calibration_ms`` NaN without a calibration kernel).
+    ``calibration_age_s``: how long before the timed runs that reading was taken (0 for a kernel read
+    by the loop itself); ``calibration_cost_ms``: the kernel's draws this loop made (0 when it reused a
+    schedule's reading)."""
 
     clock: str
     warmup_ms: list[float]
@@ -196,6 +479,8 @@ class LoopTimes:
     times_ms: list[float]
     method_times_ms: list[float] = field(default_factory=list)
     post_times_ms: list[float] = field(default_factory=list)
+    calibration_age_s: float = math.nan
+    calibration_cost_ms: float = 0.0
 
     def stats(self) -> dict[str, float | int]:
         """:func:`timing_stats` of the timed runs."""
@@ -211,16 +496,17 @@ def timed_loop(
     repeats: int,
     max_repeats: int,
     rel_ci: float,
-    calibration: CalibrationKernel | None = None,
+    calibration: CalibrationSchedule | CalibrationKernel | None = None,
     split: int | None = None,
 ) -> LoopTimes:
     """The timing protocol (this module's docstring) on ``passes`` run in order by ``clock``.
 
     ``warmup`` runs first (the first one compiles and links what the driver left for the first
-    draw), untimed for the result; then the load average and one draw of ``calibration``; then,
-    when ``split`` cuts ``passes`` into a method and its post passes, each side alone ``repeats``
-    times (method first); then every pass together, :func:`adaptive_times` from ``repeats`` up to
-    ``max_repeats`` until the median's interval is within ``rel_ci``."""
+    draw), untimed for the result; then the load average and the calibration: a schedule's latest
+    reading (taken now when it is stale), or one draw of a kernel; then, when ``split`` cuts
+    ``passes`` into a method and its post passes, each side alone ``repeats`` times (method first);
+    then every pass together, :func:`adaptive_times` from ``repeats`` up to ``max_repeats`` until the
+    median's interval is within ``rel_ci``."""
     from aobench.provenance import load_average
 
     # the passes are plugin code, whose prints belong on stderr (docs/plugins.md, "What a plugin's
@@ -229,11 +515,23 @@ def timed_loop(
     with contextlib.redirect_stdout(sys.stderr):
         warm = [time_passes(ctx, passes, clock) for _ in range(warmup)]
         load = load_average()
-        calibration_ms = calibration.time_ms() if calibration is not None else float("nan")
+        calibration_ms, age_s, cost_ms = _calibrate(calibration)
         method_ms: list[float] = []
         post_ms: list[float] = []
         if split is not None and 0 < split < len(passes):
             method_ms = [time_passes(ctx, passes[:split], clock) for _ in range(repeats)]
             post_ms = [time_passes(ctx, passes[split:], clock) for _ in range(repeats)]
         times = adaptive_times(lambda: time_passes(ctx, passes, clock), repeats, max_repeats, rel_ci)
-    return LoopTimes(clock, warm, load, calibration_ms, times, method_ms, post_ms)
+    return LoopTimes(clock, warm, load, calibration_ms, times, method_ms, post_ms, age_s, cost_ms)
+
+
+def _calibrate(calibration) -> tuple[float, float, float]:
+    """(calibration ms, the reading's age in s, the kernel time spent now in ms) of ``calibration``:
+    a :class:`CalibrationSchedule`, anything with ``time_ms()`` (read once, now), or None."""
+    if calibration is None:
+        return math.nan, math.nan, 0.0
+    if isinstance(calibration, CalibrationSchedule):
+        reading, new = calibration.reading()
+        return reading.ms, max(0.0, calibration.clock() - reading.at), sum(reading.draws_ms) if new else 0.0
+    ms = calibration.time_ms()
+    return ms, 0.0, ms

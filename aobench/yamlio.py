@@ -5,7 +5,8 @@ YAML is read strictly (docs/scenes.md, "How files are read"): UTF-8 only, each k
 lists and mappings nested at most :data:`MAX_DEPTH` deep, and aliases bounded in how much they expand
 (:data:`ALIAS_FACTOR`, :data:`ALIAS_ALLOWANCE`). Every refusal is a :class:`yaml.MarkedYAMLError` with
 the line and column of the offending text, and :func:`describe_error` words any YAML error as one line
-``file:line:column: ...``. The checks live in the loaders themselves, so ``yaml.load`` and
+``file:line:column: ...``, its syntax errors in words about indentation, colons, quotes and brackets.
+The checks live in the loaders themselves, so ``yaml.load`` and
 ``yaml.compose`` with :class:`YamlLoader` are as strict as :func:`load_yaml`.
 
 PyYAML is kept rather than ruamel.yaml 0.19 (YAML 1.2, duplicate keys refused by itself). Importing
@@ -264,9 +265,64 @@ def load_yaml(source: str | bytes) -> Any:
     return yaml.load(text, Loader=YamlLoader)
 
 
+def _at(mark: yaml.Mark | None) -> str:
+    return f"line {mark.line + 1}, column {mark.column + 1}" if mark else "above"
+
+
+def syntax_words(exc: yaml.MarkedYAMLError) -> tuple[str, yaml.Mark | None]:
+    """A PyYAML syntax error in words about indentation, colons, quotes and brackets (PyYAML says
+    ``expected <block end>, but found '?'``), with the place to name: where the problem is, or for a
+    key without its colon, the key. A problem not known here keeps PyYAML's own words."""
+    problem, context = str(exc.problem or exc), str(exc.context or "")
+    mark, start = exc.problem_mark or exc.context_mark, exc.context_mark
+    if problem.startswith("expected <block end>"):
+        if "block collection" in context:  # a list's items, then a line that is none of them
+            return (
+                f"this line is indented like the items of the list at {_at(start)} but is no item "
+                "(each item starts with '- '; a key of the mapping around the list goes less indented)",
+                mark,
+            )
+        return (
+            f"this line is indented differently from the keys of the mapping at {_at(start)}: "
+            "indent each key of a mapping by exactly as many spaces as the others, and what belongs to "
+            "a key by more",
+            mark,
+        )
+    if problem == "mapping values are not allowed here":
+        return (
+            "a colon here starts a mapping where none can start: text holding ': ' must be quoted "
+            "(description: 'a: b'), and a key goes on its own line, indented like its neighbours",
+            mark,
+        )
+    if problem == "could not find expected ':'":
+        return "a key without its colon (write 'key: value'), or a line of text that should be quoted", start or mark
+    if "that cannot start any token" in problem:
+        if "'\\t'" in problem:
+            return "a tab: YAML indents with spaces only", mark
+        char = problem.removeprefix("found character").split("that cannot")[0].strip()
+        return f"a value cannot start with {char} (a character YAML reserves): quote the text", mark
+    if problem == "found unexpected end of stream" and "quoted scalar" in context:
+        return f"the quote opened at {_at(start)} is never closed", start or mark
+    for close, what in (("]", "list"), ("}", "mapping")):
+        if problem.startswith(f"expected ',' or '{close}'"):
+            return (
+                f"the {what} opened at {_at(start)} with '{'[' if close == ']' else '{'}' is not closed with "
+                f"'{close}' on its line, or two of its items lack the comma between them",
+                mark,
+            )
+    if problem.startswith("found undefined alias"):
+        name = problem.removeprefix("found undefined alias").strip()
+        return f"the alias *{name.strip(chr(39))} names no anchor (&{name.strip(chr(39))}) written before it", mark
+    if problem.startswith("did not find expected key"):
+        return f"this line is indented differently from the keys of the mapping at {_at(start)}", mark
+    if problem.startswith("did not find expected '-' indicator"):
+        return f"this line is indented differently from the items ('- ') of the list at {_at(start)}", mark
+    return problem, mark
+
+
 def describe_error(path: object, exc: yaml.YAMLError, text: str | None = None) -> str:
-    """``exc`` as one line ``path:line:column: ...`` (1-based): a syntax error as PyYAML says it, a
-    refusal (YamlRefused) in its own words, a duplicated key with the place of each. ``text``, the
+    """``exc`` as one line ``path:line:column: ...`` (1-based): a syntax error in plain words
+    (:func:`syntax_words`), a refusal (YamlRefused) in its own words, a duplicated key with the place of each. ``text``, the
     decoded file, places an error PyYAML gives by character position only (an unprintable character)."""
     if isinstance(exc, YamlRefused):
         mark = exc.problem_mark
@@ -276,9 +332,9 @@ def describe_error(path: object, exc: yaml.YAMLError, text: str | None = None) -
             return f"{where}: {exc.problem} (first at {path}:{first.line + 1}:{first.column + 1})"
         return f"{where}: {exc.problem}"
     if isinstance(exc, yaml.MarkedYAMLError):
-        mark = exc.problem_mark or exc.context_mark
+        words, mark = syntax_words(exc)
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        return f"{where}: YAML syntax error: {exc.problem or exc}"
+        return f"{where}: YAML syntax error: {words}"
     if isinstance(exc, yaml.reader.ReaderError):
         where = str(path)
         if text is not None and 0 <= exc.position <= len(text):

@@ -3,6 +3,9 @@
 1. AO rays per second at 512 x 512 for each falloff, side by side with a bare drjit loop that
    traces the same number of rays (same origins, cheap hashed directions, ray_test or
    ray_intersect_preliminary, a sum) in the same process: the ratio is the integrator's overhead.
+   The two are interleaved pass by pass (the order alternating) and the ratio is the median of the
+   per-pair ratios with its 95% bootstrap interval, as bench_methods.py does: timed in sequential
+   blocks, load drift decided the ratio (the bare loop alone ranged 27.6-52.2 Mrays/s).
 2. Time to reach a mean standard error of 0.002 on sphere_on_plane at 512 x 384; with
    ``--baseline DIR`` (a checkout of another revision, e.g. ``git worktree add /tmp/before HEAD~3``)
    the same run of that revision's aobench and of this one alternate in fresh processes, ``--rounds``
@@ -10,10 +13,9 @@
 3. Peak resident memory of a whole reference run at 1024 x 768 and 2048 x 2048 (each in a fresh
    process).
 4. The height-field reference (aobench/reference/heightfield.py) against the Mitsuba reference:
-   AO rays per second of one pass at 512 x 384 on sphere_on_plane, R = 1, linear, uniform, with
-   and without its min-depth chain, the passes timed alternately in the same process (median of
-   repeats, order reversed every round; each round's figures and 1-minute load printed), with
-   ``uptime`` before and after (``--only-heightfield``).
+   AO rays per second of one pass at 512 x 384 on sphere_on_plane, R = 1, linear, uniform,
+   interleaved (benchmarks/bench_heightfield.py, which also covers every shipped scene and the
+   tracer of another tree), with ``uptime`` before and after (``--only-heightfield``).
 
 Run with `make bench` or `python benchmarks/bench_reference.py [--quick]`.
 """
@@ -23,7 +25,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import os
 import statistics
 import subprocess
@@ -71,10 +72,15 @@ def bare_loop(mi_scene, hits, radius: float, spp: int, any_hit: bool, ray_budget
 
 
 def rays_per_second(repeats: int) -> list[dict]:
+    """Per falloff, aobench's ao_pass and the bare loop over the same rays, timed pass by pass in
+    turn (the order alternating), so both see the same load: the ratio is the median of the
+    per-pair ratios (bare time / aobench time: aobench's fraction of the floor's speed) with its 95%
+    bootstrap interval (aobench.timing.median_ci), as bench_methods.py does; the rates are medians."""
     from aobench.definition import AODefinition
     from aobench.mitsuba import mitsuba_scene
     from aobench.reference.integrator import DEFAULT_RAY_BUDGET, ao_pass, trace_primary
     from aobench.scene import load_scene
+    from aobench.timing import median_ci
 
     scene = load_scene(SCENE)
     cam = dataclasses.replace(scene.camera(), resolution=(512, 512))
@@ -85,15 +91,32 @@ def rays_per_second(repeats: int) -> list[dict]:
     rows = []
     for falloff in ("none", "linear", "quadratic"):
         definition = AODefinition(1.0, falloff, "cosine")
-        ours = _median_time(lambda d=definition: ao_pass(ms, hits, d, spp, 0, 0), repeats)
-        bare = _median_time(lambda f=falloff: bare_loop(ms, hits, 1.0, spp, f == "none", DEFAULT_RAY_BUDGET), repeats)
+        runs = {
+            "ours": lambda d=definition: ao_pass(ms, hits, d, spp, 0, 0),
+            "bare": lambda f=falloff: bare_loop(ms, hits, 1.0, spp, f == "none", DEFAULT_RAY_BUDGET),
+        }
+        for fn in runs.values():
+            fn()  # warm-up: JIT compilation
+        times: dict[str, list[float]] = {k: [] for k in runs}
+        load_before = os.getloadavg()[0]
+        for i in range(repeats):
+            order = list(runs.items())
+            for name, fn in order if i % 2 == 0 else order[::-1]:
+                t0 = time.perf_counter()
+                fn()
+                times[name].append(time.perf_counter() - t0)
+        ratios = [b / o for b, o in zip(times["bare"], times["ours"], strict=True)]
+        lo, hi = median_ci(ratios)
         rows.append(
             {
                 "falloff": falloff,
                 "rays": rays,
-                "ours_mrays_s": rays / ours / 1e6,
-                "bare_mrays_s": rays / bare / 1e6,
-                "ratio": bare / ours,
+                "ours_mrays_s": rays / statistics.median(times["ours"]) / 1e6,
+                "bare_mrays_s": rays / statistics.median(times["bare"]) / 1e6,
+                "ratio": statistics.median(ratios),
+                "ratio_ci": [lo, hi],
+                "pairs": repeats,
+                "load_1min": [load_before, os.getloadavg()[0]],
             }
         )
     return rows
@@ -188,57 +211,11 @@ def peak_memory(resolutions) -> list[dict]:
 
 
 def heightfield_against_mitsuba(repeats: int) -> dict:
-    from aobench.definition import AODefinition
-    from aobench.gbuffer import render_gbuffer
-    from aobench.mitsuba import mitsuba_scene
-    from aobench.reference.heightfield import HeightfieldTracer, depth_surface
-    from aobench.reference.integrator import DEFAULT_RAY_BUDGET, ao_pass, trace_primary
-    from aobench.runtime import create_gl_context
-    from aobench.scene import load_scene
+    """bench_heightfield.py's interleaved rays per second on sphere_on_plane at 512 x 384."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_heightfield import rays_per_second as heightfield_rays
 
-    scene = load_scene(SCENE)
-    cam = dataclasses.replace(scene.camera("main"), resolution=(512, 384))
-    definition = AODefinition(1.0, "linear", "uniform")
-    ms = mitsuba_scene(scene, cam, radius=definition.radius)
-    hits = trace_primary(ms, cam)
-    surface = depth_surface(render_gbuffer(create_gl_context(), scene, cam), cam, math.inf)
-    chain = HeightfieldTracer(surface, definition, "open")
-    flat = HeightfieldTracer(surface, definition, "open", levels=0)  # quad by quad: what the chain saves
-    spp = 8
-    runs = {
-        "mitsuba": lambda: ao_pass(ms, hits, definition, spp, 0, 0),
-        "heightfield": lambda: chain.ao_pass(spp, 0, 0, DEFAULT_RAY_BUDGET),
-        "heightfield_no_chain": lambda: flat.ao_pass(spp, 0, 0, DEFAULT_RAY_BUDGET),
-    }
-    times = {k: [] for k in runs}
-    rays = {}
-    loads = []
-    for fn in runs.values():
-        fn()  # warm-up: JIT compilation
-    for i in range(repeats):
-        order = list(runs.items())
-        for name, fn in order if i % 2 == 0 else order[::-1]:  # interleaved, so all see the same load
-            t0 = time.perf_counter()
-            rays[name] = fn()[1]
-            times[name].append(time.perf_counter() - t0)
-        loads.append(os.getloadavg()[0])
-        print(
-            f"  round {i + 1}: "
-            + ", ".join(f"{k} {rays[k] / times[k][-1] / 1e6:.2f}" for k in runs)
-            + f" Mrays/s (load {loads[-1]:.2f})",
-            flush=True,
-        )
-    rate = {k: rays[k] / statistics.median(v) / 1e6 for k, v in times.items()}
-    return {
-        "resolution": "512x384",
-        "levels": chain.levels,
-        "rays": rays,
-        "load_1min": loads,
-        "mitsuba_mrays_s": rate["mitsuba"],
-        "heightfield_mrays_s": rate["heightfield"],
-        "heightfield_no_chain_mrays_s": rate["heightfield_no_chain"],
-        "speedup": rate["heightfield"] / rate["mitsuba"],
-    }
+    return heightfield_rays(["sphere_on_plane"], (512, 384), repeats, None)[0]
 
 
 def _uptime() -> str:
@@ -253,12 +230,13 @@ def print_heightfield(repeats: int) -> dict:
     print(f"uptime before: {_uptime()}", flush=True)
     hf = heightfield_against_mitsuba(repeats)
     print(f"uptime after:  {_uptime()}")
+    r = hf["hf_over_mesh"]
     print(
-        f"\nheight-field reference against Mitsuba, sphere_on_plane {hf['resolution']}, R = 1, one 8-spp pass "
-        f"(median of {repeats}, interleaved): height field {hf['heightfield_mrays_s']:.2f} Mrays/s "
-        f"({hf['levels']} levels of the depth chain; {hf['heightfield_no_chain_mrays_s']:.2f} quad by quad), "
-        f"Mitsuba {hf['mitsuba_mrays_s']:.2f} Mrays/s: ratio {hf['speedup']:.2f}x "
-        f"(1-minute load {min(hf['load_1min']):.2f} to {max(hf['load_1min']):.2f})"
+        f"\nheight-field reference against Mitsuba, sphere_on_plane 512x384, R = 1, one 8-spp pass "
+        f"({repeats} interleaved rounds): height field {hf['heightfield_mrays_s']:.2f} Mrays/s, "
+        f"Mitsuba {hf['mesh_mrays_s']:.2f} Mrays/s: ratio {r['median']:.2f} [{r['ci'][0]:.2f}, {r['ci'][1]:.2f}] "
+        f"(1-minute load {min(hf['load_1min']):.2f} to {max(hf['load_1min']):.2f}); every scene and the "
+        "tracer of another tree: benchmarks/bench_heightfield.py"
     )
     return hf
 
@@ -298,12 +276,18 @@ def main() -> int:
         figures["time_to_target"] = t = time_to_target()
         print(json.dumps(t))
         return 0
-    figures["rays_per_second"] = rows = rays_per_second(3 if args.quick else 5)
-    print("\nAO rays per second at 512x512, 8 spp per pass, cosine weighting (median of repeats)")
-    print(f"{'falloff':<10}{'rays':>12}{'aobench Mrays/s':>18}{'bare loop Mrays/s':>20}{'ratio':>8}")
+    figures["rays_per_second"] = rows = rays_per_second(5 if args.quick else 15)
+    print(
+        "\nAO rays per second at 512x512, 8 spp per pass, cosine weighting (medians; aobench and the bare loop"
+        " interleaved pass by pass; ratio: median of per-pair bare/aobench time ratios [95% bootstrap interval])"
+    )
+    print(
+        f"{'falloff':<10}{'rays':>12}{'aobench Mrays/s':>18}{'bare loop Mrays/s':>20}{'ratio':>8}  interval      load"
+    )
     for r in rows:
         print(
             f"{r['falloff']:<10}{r['rays']:>12}{r['ours_mrays_s']:>18.1f}{r['bare_mrays_s']:>20.1f}{r['ratio']:>8.2f}"
+            f"  [{r['ratio_ci'][0]:.2f}, {r['ratio_ci'][1]:.2f}]  {r['load_1min'][0]:.2f}-{r['load_1min'][1]:.2f}"
         )
     figures["time_to_target"] = t = time_to_target()
     print(

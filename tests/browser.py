@@ -4,8 +4,9 @@ Chromium (Debian's ``chromium`` package; ``make test`` installs it through tools
 is started with a fresh profile and driven over the DevTools protocol (a websocket on 127.0.0.1):
 the console and exceptions are recorded from before the page starts loading, every request it
 makes is listed (a self-contained page makes none but its own file and data: URIs), each image
-is asked to decode, the page's layout is measured at the 1280-px window (how wide the document is,
-and each table's own width beside the wrapper that holds it), and a full-page screenshot is taken.
+is asked to decode, the page's layout is measured at the 1280-px window (how wide and tall the
+document is, each table's own width beside the wrapper that holds it, each image's box and the
+colour bars inside its SVG, the headings and their anchors), and a full-page screenshot is taken.
 """
 
 from __future__ import annotations
@@ -59,6 +60,11 @@ class PageCheck:
     # wrapper's getBoundingClientRect().right, which a scroll wrapper keeps inside the window)
     tables: list[dict] = field(default_factory=list)
     links: list[str] = field(default_factory=list)  # every <a href>, as written in the page
+    scroll_height: int = 0  # document.documentElement.scrollHeight: the page's height at the 1280-px window
+    headings: list[dict] = field(default_factory=list)  # per h1-h3: level, text, id and its top on the page
+    # per <img>: its box on the page and, for an SVG, the boxes of its colour bars (class="colourbar",
+    # data-box "x y width height" in the SVG's own pixels) mapped onto the page
+    image_boxes: list[dict] = field(default_factory=list)
 
 
 class _DevTools:
@@ -158,15 +164,36 @@ def check_page(page: Path, screenshot: Path, timeout_s: float = 60.0) -> PageChe
         info = devtools.call(
             "Runtime.evaluate",
             expression="[...document.images].map(i => ({naturalWidth: i.naturalWidth, naturalHeight: i.naturalHeight,"
-            " complete: i.complete, src: i.src.slice(0, 30), width: i.width}))",
+            " complete: i.complete, src: i.src.slice(0, 40), width: i.width}))",
             returnByValue=True,
         )["result"]["value"]
         layout = devtools.call(
             "Runtime.evaluate",
             expression="({scrollWidth: document.documentElement.scrollWidth, innerWidth: window.innerWidth,"
             " tables: [...document.querySelectorAll('table')].map(t => ({width: t.scrollWidth,"
-            " box_right: (t.parentElement || t).getBoundingClientRect().right})),"
-            " links: [...document.querySelectorAll('a[href]')].map(a => a.getAttribute('href'))})",
+            " box_right: (t.parentElement || t).getBoundingClientRect().right,"
+            " box_width: (t.parentElement || t).clientWidth, right: t.getBoundingClientRect().right,"
+            " title: ((t.parentElement || t).previousElementSibling || {textContent: ''}).textContent.slice(0, 80)})),"
+            " links: [...document.querySelectorAll('a[href]')].map(a => a.getAttribute('href')),"
+            " height: document.documentElement.scrollHeight,"
+            " headings: [...document.querySelectorAll('h1, h2, h3')].map(h => ({level: +h.tagName[1], text: h.textContent,"
+            " id: h.id, top: h.getBoundingClientRect().top + window.scrollY}))})",
+            returnByValue=True,
+        )["result"]["value"]
+        # Each image's box on the page and, inside an SVG, its colour bars (class="colourbar", data-box in
+        # the SVG's pixels: aobench.report.chart), mapped onto the page through the image's displayed scale.
+        boxes = devtools.call(
+            "Runtime.evaluate",
+            expression="[...document.images].map(i => { const r = i.getBoundingClientRect(); const k = r.width /"
+            " (i.naturalWidth || 1); let bars = []; if (i.src.startsWith('data:image/svg+xml')) {"
+            " const comma = i.src.indexOf(','); const head = i.src.slice(0, comma);"
+            " const text = head.endsWith(';base64') ? atob(i.src.slice(comma + 1)) : decodeURIComponent(i.src.slice(comma + 1));"
+            " const svg = new DOMParser().parseFromString(text, 'image/svg+xml');"
+            " bars = [...svg.querySelectorAll('.colourbar')].map(g => { const [x, y, w, h] = g.getAttribute('data-box')"
+            ".split(' ').map(Number); return {left: r.left + x * k, right: r.left + (x + w) * k}; }); }"
+            " const wrap = i.closest('.scroll') || i.parentElement; const w = wrap.getBoundingClientRect();"
+            " return {left: r.left, right: r.right, width: r.width, natural_width: i.naturalWidth,"
+            " visible_right: Math.min(w.right, window.innerWidth), alt: i.alt, bars: bars}; })",
             returnByValue=True,
         )["result"]["value"]
         metrics = devtools.call("Page.getLayoutMetrics")
@@ -185,6 +212,9 @@ def check_page(page: Path, screenshot: Path, timeout_s: float = 60.0) -> PageChe
             viewport_width=int(layout["innerWidth"]),
             tables=layout["tables"],
             links=layout["links"],
+            scroll_height=int(layout["height"]),
+            headings=layout["headings"],
+            image_boxes=boxes,
         )
         for ok, image in zip(decoded, info, strict=True):
             result.images.append({**image, "decoded": ok})

@@ -89,18 +89,24 @@ def test_a_file_that_exists_wins_over_a_shipped_name(tmp_path, monkeypatch, caps
     ],
     ids=lambda a: a[0],
 )
-def test_an_unknown_scene_name_is_one_error_listing_the_shipped_names(tmp_path, monkeypatch, capsys, argv):
+def test_an_unknown_scene_name_is_one_error_suggesting_the_closest(tmp_path, monkeypatch, capsys, argv):
     monkeypatch.chdir(tmp_path)
     line = one_error(capsys, argv)
-    assert "no shipped scene named 'bunnie'" in line and str(tmp_path / "bunnie") in line
-    assert all(name in line for name in SCENES), line
-    assert str(ROOT / "scenes") in line
+    assert "no shipped scene named 'bunnie'; did you mean 'bunny'" in line and str(tmp_path / "bunnie") in line
+    assert "atrium" not in line and "[" not in line.split("named")[1], line  # not the whole list
+
+
+def test_a_scene_name_close_to_none_lists_the_shipped_names_plainly(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    line = one_error(capsys, ["scene", "qqq"])
+    assert "no shipped scene named 'qqq'; the shipped scenes are: " + ", ".join(SCENES) in line, line
+    assert str(ROOT / "scenes") in line and "`aobench list`" in line
 
 
 def test_an_unknown_experiment_name_is_one_error_listing_the_shipped_names(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     line = one_error(capsys, ["run", "defualt", "--dry-run"])
-    assert "no shipped experiment named 'defualt'" in line and "default" in line
+    assert "no shipped experiment named 'defualt'; did you mean 'default'?" in line
 
 
 @pytest.mark.parametrize("ref", ["missing.yaml", "sub/bunny"])
@@ -176,7 +182,7 @@ def test_bad_scene_entries_are_one_error(tmp_path, capsys, entry, where, what):
     line = one_error(capsys, ["run", str(path), "--dry-run"])
     assert line.startswith(f"aobench: error: {path}") and where in line and what in line, line
     if "shipped" in what:
-        assert all(name in line for name in SCENES), line
+        assert "did you mean 'bunny'?" in line, line
 
 
 # ---------------------------------------------------------------- the vendored meshes

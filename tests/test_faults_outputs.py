@@ -117,7 +117,7 @@ def _stopped_cleanly(proc: subprocess.Popen, out: Path, workers=()) -> dict:
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1].startswith("aobench: error: interrupted: "), err
-    (run_dir,) = (out / "stop").iterdir()
+    (run_dir,) = [p for p in (out / "stop").iterdir() if p.name != "latest"]
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["status"] == "interrupted", manifest["status"]
     assert f"interrupted: {manifest['rows']} of 10 rows finished" in err
@@ -210,7 +210,7 @@ def test_a_signal_while_the_run_folder_is_made_is_kept_for_the_run(first, monkey
         pytest.fail(f"{type(exc).__name__} escaped the run")
     else:
         pytest.fail("the run was not interrupted")
-    (run_dir,) = (tmp_path / "out" / "stop").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "out" / "stop").iterdir() if p.name != "latest"]
     assert json.loads((run_dir / "manifest.json").read_text())["status"] == "interrupted"
 
 

@@ -167,7 +167,7 @@ def test_a_worker_node_killed_mid_run_is_said_and_recorded_with_the_tasks_that_m
     cluster["worker"].kill()
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
-    (run_dir,) = (out / "faults").iterdir()
+    (run_dir,) = [d for d in (out / "faults").iterdir() if d.name != "latest"]
     table = pd.read_parquet(run_dir / "results.parquet")
     assert len(table) == 10 and (table["status"] == "ok").all()
     assert "aobench: ray: node lost: node 127.0.0.2" in stderr, stderr
@@ -193,7 +193,7 @@ def test_the_head_killed_mid_run_is_aobenchs_message_a_failed_folder_and_the_row
     assert proc.returncode == 1, stderr
     assert "aobench: error: lost the Ray cluster's head" in stderr
     assert "Failed to connect to GCS" not in stderr and "Traceback" not in stderr, stderr
-    (run_dir,) = (out / "faults").iterdir()
+    (run_dir,) = [d for d in (out / "faults").iterdir() if d.name != "latest"]
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["status"] == "failed" and "lost the Ray cluster's head" in manifest["error"]
     assert manifest["cluster"]["events"][-1]["event"] == "head lost"
@@ -204,6 +204,6 @@ def test_the_head_killed_mid_run_is_aobenchs_message_a_failed_folder_and_the_row
     rerun = subprocess.run([sys.executable, "-m", "aobench", "run", str(path), "--out", str(out), "--no-progress",
                             "--no-report", "--executor", "local"], capture_output=True, text=True, timeout=300)  # fmt: skip
     assert rerun.returncode == 0, rerun.stderr
-    (again,) = [d for d in (out / "faults").iterdir() if d != run_dir]
+    (again,) = [d for d in (out / "faults").iterdir() if d != run_dir and d.name != "latest"]
     local = pd.read_parquet(again / "results.parquet")
     assert (local["status"] == "ok").all() and set(local[local["cache_hit"]]["task_key"]) == set(table["task_key"])

@@ -52,6 +52,7 @@ def run_dir(tmp_path_factory) -> Path:
             {"name": "ssao", "params": {"samples": 8}},
         ],
         "timing": {"warmup": 0, "repeats": 1, "max_repeats": 1},
+        "metrics": "all",  # the worker's FLIP maps beside the images: one kind of file to damage
         "output": str(tmp / "out"),
     }
     table, folder = run(spec, progress=False)

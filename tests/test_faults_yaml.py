@@ -226,13 +226,13 @@ def test_an_alias_that_holds_itself_is_refused_and_plain_reuse_is_read():
         ('!!int "x"', "1:10: 'x' cannot be read as int"),
         ('!!float "x"', "1:10: 'x' cannot be read as float"),
         ("1\x07", "1:11: YAML syntax error: unacceptable character #x0007: special characters are not allowed"),
-        ("[1, 2", "2:1: YAML syntax error: expected ',' or ']', but got '<stream end>'"),
+        ("[1, 2", "2:1: YAML syntax error: the list opened at line 1, column 10 with '[' is not closed with ']'"),
     ],
     ids=["bad_date", "bad_int_tag", "bad_float_tag", "control_character", "syntax"],
 )
 def test_every_yaml_error_is_one_line_with_line_and_column(tmp_path, capsys, value, expected):
     """The place of a YAML error: a value its tag cannot hold (a ValueError traceback), an unprintable
-    character (two lines, a character position and no line), a syntax error (as before)."""
+    character (two lines, a character position and no line), a syntax error (in words, not PyYAML's)."""
     path = tmp_path / "bad.yaml"
     path.write_text(f"created: {value}\n")
     message = one_error(capsys, ["scene", str(path)], path)

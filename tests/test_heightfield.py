@@ -1,6 +1,7 @@
-"""The height-field reference (aobench/reference/heightfield.py): its traversal against an
-independent float64 NumPy oracle, against the path-traced reference where the depth buffer holds
-the whole scene, against HBAO where it does not (the dome seen from inside), thickness, the CLI."""
+"""The height-field reference (aobench/reference/heightfield.py, the G-buffer's surface as a mesh traced
+by the Mitsuba reference's integrator): against the path-traced reference where the depth buffer
+holds the whole scene, against HBAO where it does not (the dome seen from inside), thickness, its
+certified pixels, the CLI."""
 
 from __future__ import annotations
 
@@ -18,69 +19,11 @@ from aobench.gbuffer import render_gbuffer
 from aobench.methods import discover, render
 from aobench.methods.api import make_frame
 from aobench.reference import load_reference, trace_reference
-from aobench.reference.heightfield import HeightfieldTracer, depth_surface, trace_heightfield, trace_rays_numpy
-from aobench.runtime import select_mitsuba_variant
+from aobench.reference.heightfield import trace_heightfield
 from aobench.scene import load_scene, scene_from_dict
 from tests.test_reference import _z_checks
 
 HBAO = discover(entry_points=False).get("hbao")
-
-
-@pytest.mark.parametrize(
-    ("name", "thickness", "border", "size"),
-    [
-        ("sphere_on_plane", math.inf, "open", 24),
-        ("groove", 0.1, "clamp", 24),
-        ("thin", 0.05, "open", 32),
-        ("dome", math.inf, "clamp", 12),  # long rays under the shell: the Python oracle is slow
-    ],
-)
-def test_the_traversal_matches_its_numpy_oracle(ctx, scene_dir, name, thickness, border, size):
-    """The same rays (directions from the reference's sampler, cast to float64 for the oracle)
-    through the compiled traversal and the oracle's (all crossings solved and sorted, cells found
-    from midpoints): the same rays hit, at the same distance to 1e-12 R. Both are float64, so they
-    differ by rounding only (measured at most 1.1e-15 R in these cases): 1e-12 R leaves three orders
-    of magnitude for another order of operations, and is far below any error that matters (a float32
-    tracer, as the first one was, needed 2e-5 R)."""
-    select_mitsuba_variant()
-    scene = load_scene(scene_dir / f"{name}.yaml")
-    cam = dataclasses.replace(scene.camera(), resolution=(size, size * 3 // 4))
-    gbuffer = render_gbuffer(ctx, scene, cam)
-    definition = AODefinition(1.0, "linear", "uniform")
-    cells = depth_surface(gbuffer, cam, thickness)
-    tracer = HeightfieldTracer(cells, definition, border)
-    pixel, d = tracer.pass_rays(0, len(cells.pixel), 8, 0, 3)
-    t, hit = (np.asarray(a) for a in tracer.trace(pixel, d))
-    t_oracle, hit_oracle = trace_rays_numpy(
-        cells, definition.radius, border, np.asarray(pixel), np.asarray(d).astype(np.float64).T
-    )
-    print(f"{name}: {len(t)} rays, {hit.sum()} hit")
-    assert hit.sum() >= 20  # the case exercises occlusion (thin: 368 of 5632 rays)
-    np.testing.assert_array_equal(hit, hit_oracle)
-    np.testing.assert_allclose(t[hit], t_oracle[hit], rtol=0, atol=1e-12 * definition.radius)
-
-
-def test_skipping_blocks_of_the_depth_chain_changes_no_hit(ctx, scene_dir):
-    """The min-depth chain only skips blocks the ray passes in front of, so the traversal with it
-    and quad by quad (levels=0, the traversal the oracle test checks at small sizes) agree ray for
-    ray on an image large enough for blocks of 64 x 64 quads: the same rays hit, at the same t
-    (the skipped pieces are crossed at the same float64 crossings: measured bit for bit; 1e-12 R as
-    for the oracle)."""
-    select_mitsuba_variant()
-    scene = load_scene(scene_dir / "sphere_on_plane.yaml")
-    cam = dataclasses.replace(scene.camera(), resolution=(128, 96))
-    definition = AODefinition(1.0, "linear", "uniform")
-    surface = depth_surface(render_gbuffer(ctx, scene, cam), cam, math.inf)
-    out = []
-    for levels in (None, 0):
-        tracer = HeightfieldTracer(surface, definition, "open", levels=levels)
-        pixel, d = tracer.pass_rays(0, len(surface.pixel), 4, 0, 5)
-        out.append([np.asarray(a) for a in tracer.trace(pixel, d)])
-    assert HeightfieldTracer(surface, definition, "open").levels == 7
-    (t, hit), (t0, hit0) = out
-    assert hit0.sum() > 1000
-    np.testing.assert_array_equal(hit, hit0)
-    np.testing.assert_allclose(t[hit], t0[hit], rtol=0, atol=1e-12 * definition.radius)
 
 
 def _interior(mask: np.ndarray, margin: int) -> np.ndarray:
@@ -245,7 +188,8 @@ def test_cli_writes_the_reference_format(tmp_path, scene_dir, capsys):
     assert ref["accessibility"].dtype == np.float32 and ref["spp"].dtype == np.int32
     assert np.isnan(ref["accessibility"][~ref["mask"]]).all() and np.isfinite(ref["accessibility"][ref["mask"]]).all()
     assert (meta["reference_kind"], meta["thickness"], meta["border"]) == ("heightfield", 0.1, "clamp")
-    assert meta["hit_pixels"] == int(ref["mask"].sum()) and meta["rays"] == meta["spp"] * meta["hit_pixels"]
+    assert meta["hit_pixels"] == int(ref["mask"].sum())
+    assert meta["rays"] == meta["spp"] * (meta["hit_pixels"] - meta["certified_pixels"])  # certified: no rays
     json.dumps(meta)  # plain JSON
     capsys.readouterr()
     for extra, needle in (
@@ -255,3 +199,47 @@ def test_cli_writes_the_reference_format(tmp_path, scene_dir, capsys):
     ):
         assert main(["reference", str(scene), *extra, "--out", str(tmp_path / "x.npz")]) == 1
         assert needle in capsys.readouterr().err
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the geometric normal reconstructed from the depths misses its facet next to facet edges: "
+    "measured 95.5% within 4 standard errors here, 96.3% at 64 x 64 with fov 5 (99.7% there with the mesh's own facet normals); "
+    "docs/definition.md, 'Known limits'",
+)
+def test_terrain_from_above_agrees_with_the_mesh_at_target_stderr_0002(ctx, scene_dir):
+    """scenes/terrain.yaml from above at 48 x 48 with fov 4 degrees, so a terrain cell (20 / 192
+    units) spans 5.1 pixels and the depth buffer resolves the mesh: at a mean standard error of 0.002
+    (both references, independent seeds) at least 99.5% of the scored pixels (farther than R
+    projected from the border) lie within 4 combined standard errors of the path-traced reference."""
+    scene = load_scene(scene_dir / "terrain.yaml")
+    cam = dataclasses.replace(scene.camera("top"), resolution=(48, 48), fov_y=4.0)
+    definition = AODefinition(0.2, "linear", "uniform")
+    hf = trace_heightfield(render_gbuffer(ctx, scene, cam), cam, definition, target_stderr=0.002, seed=1)
+    ref = trace_reference(scene, cam, definition, target_stderr=0.002, seed=2)
+    margin = math.ceil(definition.radius * cam.focal_px / (14 - 1.5)) + 1  # the terrain's peaks lie below 1.5
+    keep = _interior(hf.mask & ref.mask, margin)
+    assert keep.sum() > 500 and ref.accessibility[keep].min() < 0.95
+    z = np.abs(hf.accessibility[keep] - ref.accessibility[keep]) / np.sqrt(hf.stderr[keep] ** 2 + ref.stderr[keep] ** 2)
+    within = float(np.mean(z < 4))
+    print(f"terrain 48 x 48, fov 4: {within:.4f} of {keep.sum()} pixels within 4 standard errors")
+    assert within >= 0.995
+
+
+def test_certified_pixels_read_what_the_mesh_reads(ctx, scene_dir):
+    """The height-field reference certifies, by the Mitsuba reference's rule, the pixels of
+    sphere_on_plane's floor whose hemisphere reaches nothing within R: they read 1 exactly (closed
+    form: an open plane) and trace no rays, and the path-traced reference reads 1 there too within
+    its noise (its own certification or sampling)."""
+    scene = load_scene(scene_dir / "sphere_on_plane.yaml")
+    cam = dataclasses.replace(scene.camera(), resolution=(128, 96))
+    definition = AODefinition(1.0, "linear", "uniform")
+    hf = trace_heightfield(render_gbuffer(ctx, scene, cam), cam, definition, target_stderr=0.005, seed=1)
+    ref = trace_reference(scene, cam, definition, target_stderr=0.005, seed=2)
+    certified = hf.mask & (hf.spp == 0)
+    print(f"{certified.sum()} of {hf.mask.sum()} pixels certified (the mesh: {ref.certified_pixels})")
+    assert hf.certified_pixels == certified.sum() > hf.mask.sum() // 4
+    assert np.all(hf.accessibility[certified] == 1.0) and np.all(hf.stderr[certified] == 0.0)
+    both = certified & ref.mask
+    assert np.all(ref.accessibility[both] >= 1.0 - 4 * np.maximum(ref.stderr[both], 1e-9))
+    assert hf.rays == hf.passes * hf.spp_per_pass * (hf.mask.sum() - hf.certified_pixels)

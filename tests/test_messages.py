@@ -17,26 +17,27 @@ CAMERA = "cameras:\n  - {name: main, eye: [0, 1, 5], target: [0, 0, 0], resoluti
 BOX = "objects:\n  - {shape: box}\n"
 
 SCENES = [
-    # (scene file text, the one line of the message after "<file>:")
-    (BOX + CAMERA.replace("[0, 1, 5]", "[0, 1]"), "4: cameras[0].eye: expected a list of 3 values, got a list of 2"),
-    ("objects:\n  - {shape: sphere, radius: big}\n" + CAMERA, "2: objects[0].radius: expected a number, got 'big'"),
-    ("objects:\n  - {shape: sphere, radius: -1}\n" + CAMERA, "2: objects[0].radius: expected a number > 0, got -1"),
+    # (scene file text, the one line of the message after "<file>:"; the column counted in the text by hand:
+    # where the value starts, or for a missing key the mapping that lacks it)
+    (BOX + CAMERA.replace("[0, 1, 5]", "[0, 1]"), "4:23: cameras[0].eye: expected a list of 3 values, got a list of 2"),
+    ("objects:\n  - {shape: sphere, radius: big}\n" + CAMERA, "2:29: objects[0].radius: expected a number, got 'big'"),
+    ("objects:\n  - {shape: sphere, radius: -1}\n" + CAMERA, "2:29: objects[0].radius: expected a number > 0, got -1"),
     (
         "objects:\n  - {shape: sphere, subdivisions: 2.5}\n" + CAMERA,
-        "2: objects[0].subdivisions: expected a whole number, got 2.5",
+        "2:35: objects[0].subdivisions: expected a whole number, got 2.5",
     ),
     (
         "objects:\n  - {shape: box, normals: smooth}\n" + CAMERA,
-        "2: objects[0].normals: expected face or vertex, got 'smooth'",
+        "2:27: objects[0].normals: expected face or vertex, got 'smooth'",
     ),
     (
         "objects:\n  - {shape: box, transform: {scale: [1, 2]}}\n" + CAMERA,
-        "2: objects[0].transform.scale: expected a number or a list of 3 values, got a list of 2",
+        "2:37: objects[0].transform.scale: expected a number or a list of 3 values, got a list of 2",
     ),
-    ("objects:\n  - 5\n" + CAMERA, "2: objects[0]: expected a mapping, got 5"),
-    ("objects:\n  - {size: [1, 1, 1]}\n" + CAMERA, "2: objects[0]: missing key shape"),
-    (BOX + "cameras: main\n", "3: cameras: expected a list, got 'main'"),
-    (BOX + CAMERA.replace("eye: [0, 1, 5], ", ""), "4: cameras[0].eye: missing (required)"),
+    ("objects:\n  - 5\n" + CAMERA, "2:5: objects[0]: expected a mapping, got 5"),
+    ("objects:\n  - {size: [1, 1, 1]}\n" + CAMERA, "2:5: objects[0]: missing key shape"),
+    (BOX + "cameras: main\n", "3:10: cameras: expected a list, got 'main'"),
+    (BOX + CAMERA.replace("eye: [0, 1, 5], ", ""), "4:5: cameras[0].eye: missing (required)"),
 ]
 
 
@@ -55,7 +56,16 @@ def test_an_unknown_shape_lists_the_shapes(tmp_path):
     path.write_text("objects:\n  - {shape: torus}\n" + CAMERA)
     with pytest.raises(ConfigError) as info:
         load_scene(path)
-    assert str(info.value).startswith(f"{path}:2: objects[0]: unknown shape 'torus' (expected one of plane, box, ")
+    # nothing is close to 'torus': the shapes are named plainly, not in Python's list syntax
+    assert str(info.value).startswith(f"{path}:2:5: objects[0]: unknown shape 'torus'; the shapes are: plane, box, ")
+
+
+def test_a_misspelt_shape_gets_the_closest(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("objects:\n  - {shape: sphre}\n" + CAMERA)
+    with pytest.raises(ConfigError) as info:
+        load_scene(path)
+    assert str(info.value) == f"{path}:2:5: objects[0]: unknown shape 'sphre'; did you mean 'sphere'?"
 
 
 GOOD = {"name": "x", "scenes": ["groove"], "methods": ["hbao"]}
@@ -88,7 +98,8 @@ def test_cli_prints_the_plain_message_with_the_line(tmp_path, capsys):
     path.write_text("name: x\nscenes: [groove]\nmethods: [hbao]\nao:\n  radius: wide\n")
     assert main(["run", str(path), "--dry-run"]) == 1
     err = capsys.readouterr().err
-    assert err == f"aobench: error: {path}:5: ao.radius: expected a number or a list, got 'wide'\n"
+    # "  radius: wide": the value starts in column 11
+    assert err == f"aobench: error: {path}:5:11: ao.radius: expected a number or a list, got 'wide'\n"
 
 
 def test_bare_method_names_are_their_defaults():

@@ -51,7 +51,8 @@ def test_defaults_fill_in_and_the_radius_comes_from_the_definition():
         ({"directions": True}, "must be int"),  # a bool is not an int here
         ({"radius": 0.0}, "outside its range (0, inf)"),
         ({"radius": float("nan")}, "NaN"),
-        ({"jitter": "blue"}, "not one of ['none', 'hash']"),
+        ({"jitter": "blue"}, "not one of its choices; they are: none, hash"),  # plainly, not a Python list
+        ({"jitter": "hsah"}, "not one of its choices; did you mean 'hash'?"),
         ({"snap": "yes"}, "must be bool"),
         ({"steps": 4}, "has no parameter 'steps'"),
     ],
@@ -511,7 +512,9 @@ def test_cli_render_refuses_an_infinite_radius_in_one_message(tmp_path, capsys, 
     assert main([*args, "--param", "radius=.inf", "--out", str(tmp_path / "b.npz")]) == 1
     err = capsys.readouterr().err
     assert "Traceback" not in err and not (tmp_path / "b.npz").exists()
-    assert err.strip() == "aobench: error: method 'uses_radius': parameter 'radius' must be a finite number, got inf"
+    assert err.strip() == (
+        "aobench: error: --param radius: method 'uses_radius': parameter 'radius' must be a finite number, got inf"
+    )
 
 
 SAMPLER_SHADER = """#version 430

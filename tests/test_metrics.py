@@ -332,9 +332,11 @@ _COLUMNS = (
     "edges_pixels edges_rmse edges_mae edges_bias far_pixels far_rmse far_mae far_bias "
     "border_pixels border_rmse border_mae border_bias "
     "rmse_native mae_native bias_native rmse_calibrated calibration_power "
-    "rmse_hf mae_hf bias_hf repr_rmse repr_pixels rmse_repr_in rmse_repr_out"
+    "rmse_hf mae_hf bias_hf repr_rmse repr_pixels rmse_repr_in rmse_repr_out "
+    "rmse_sampling rmse_model mse_cross limit_change limit_converged limit_scale limit_seeds"
 ).split()
 _COUNTS = {"pixels", "nan_count", "out_of_range_count", "edges_pixels", "far_pixels", "border_pixels", "repr_pixels"}
+_COUNTS |= {"limit_converged", "limit_scale", "limit_seeds"}
 
 
 def test_the_registry_declares_every_column_once_in_the_contracts_order():
@@ -345,7 +347,8 @@ def test_the_registry_declares_every_column_once_in_the_contracts_order():
     assert metrics.METRIC_COLUMNS == tuple(_COLUMNS[:25])
     assert metrics.NATIVE_COLUMNS == ("rmse_native", "mae_native", "bias_native")
     assert metrics.CALIBRATED_COLUMNS == ("rmse_calibrated", "calibration_power")
-    assert metrics.HEIGHTFIELD_COLUMNS == tuple(_COLUMNS[30:])
+    assert metrics.HEIGHTFIELD_COLUMNS == tuple(_COLUMNS[30:37])
+    assert metrics.SPLIT_COLUMNS == tuple(_COLUMNS[37:])
     assert metrics.INTEGER_COLUMNS == _COUNTS
     dtypes = column_dtypes()
     assert [c for c in dtypes if c in metrics.METRICS] == _COLUMNS
@@ -374,6 +377,7 @@ def test_each_family_function_returns_its_columns_with_their_declared_types():
         "native": metrics.native_metrics(estimate, other, mask),
         "calibrated": metrics.calibrated_metrics(estimate, reference, mask),
         "heightfield": metrics.heightfield_metrics(estimate, other, reference, mask),
+        "split": metrics.split_metrics(estimate, other, reference, mask, {"converged": True, "change": 0.001}),
     }
     assert list(results) == list(metrics.FAMILIES)
     for family, result in results.items():

@@ -202,7 +202,7 @@ def test_wheel_in_a_fresh_venv_runs_the_smoke_experiment_from_elsewhere(installe
         timeout=600,
     )
     assert r.returncode == 0, r.stderr[-3000:]
-    (run_dir,) = (elsewhere / "results" / "smoke").iterdir()  # a name writes under ./results
+    (run_dir,) = [p for p in (elsewhere / "results" / "smoke").iterdir() if p.name != "latest"]  # under ./results
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["failures"] == 0
     assert (run_dir / "results.parquet").is_file() and (run_dir / "report.html").is_file()

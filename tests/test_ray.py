@@ -111,7 +111,7 @@ def _cli(spec: dict, tmp_path: Path, *args: str, env: dict | None = None) -> sub
 
 
 def _run_dir(output: Path) -> Path:
-    (run_dir,) = (output / "tiny").iterdir()
+    (run_dir,) = [p for p in (output / "tiny").iterdir() if p.name != "latest"]
     return run_dir
 
 

@@ -94,7 +94,7 @@ def _run(tmp_path: Path, out: Path, *args: str) -> Path:
         timeout=600,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    (run_dir,) = (out / "recipe").iterdir()
+    (run_dir,) = [p for p in (out / "recipe").iterdir() if p.name != "latest"]
     return run_dir
 
 

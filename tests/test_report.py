@@ -88,7 +88,9 @@ def tiny(tmp_path_factory):
     plugin.mkdir(parents=True)
     (plugin / "__init__.py").write_text(RAISING)
     (plugin / "broken.frag.glsl").write_text(SHADER)
-    spec = _experiment(tmp)
+    # metrics: all: the worker's FLIP and its maps in every row (the default's report-side FLIP:
+    # tests/test_flip_on_demand.py)
+    spec = _experiment(tmp, metrics="all")
     table, run_dir = run(spec, progress=False)
     html = report_run(run_dir)
     return tmp, spec, table, run_dir, html
@@ -504,35 +506,53 @@ def test_the_default_setting_is_the_declared_one_or_the_nearest(tiny):
 # ---------------------------------------------------------------- the browser
 
 
-def _assert_loads_cleanly(html: Path, figures: Path, shot: Path) -> None:
+def _assert_loads_cleanly(html: Path, figures: Path, shot: Path):
     """``html`` in a real headless Chromium: no console errors, every image decoded, no request but
-    the page itself and its data: URIs; the screenshot kept at ``shot``."""
+    the page itself and its data: URIs; the screenshot kept at ``shot``. What the browser measured
+    is returned for the caller's own checks."""
     from tests.browser import check_page
 
     page = check_page(html, shot)
-    print(f"screenshot: {shot}")
+    print(f"screenshot: {shot}; page {page.scroll_width} x {page.scroll_height} px")
     assert page.console_errors == []
-    # The page fits the 1280-px window: no sideways scrolling; a table wider than the text column
-    # scrolls inside its wrapper, whose box ends inside the window; figures at their own pixel size.
-    assert page.viewport_width == 1280 and page.scroll_width <= 1280, (page.scroll_width, page.viewport_width)
+    # The page fits the 1280-px window (docs/reports.md, "Layout"): no sideways scrolling, and no
+    # table scrolls inside its wrapper either (they wrap their text); every figure is shown whole at
+    # its own pixel size, and every colour bar inside it lies inside the window.
+    assert page.viewport_width == 1280 and page.scroll_width == 1280, (page.scroll_width, page.viewport_width)
     assert page.tables and all(t["box_right"] <= 1280 for t in page.tables), page.tables
+    assert all(t["width"] <= t["box_width"] for t in page.tables), [t for t in page.tables if t["width"] > t["box_width"]]
     assert all(i["width"] == i["naturalWidth"] for i in page.images), [(i["width"], i["naturalWidth"]) for i in page.images]
-    linked = {html.parent / link for link in page.links}
+    assert all(b["right"] <= b["visible_right"] + 0.5 for b in page.image_boxes), page.image_boxes
+    bars = [bar for b in page.image_boxes for bar in b["bars"]]
+    assert all(0 <= bar["left"] and bar["right"] <= 1280 for bar in bars), bars
+    linked = {html.parent / link for link in page.links if not link.startswith("#")}
     assert linked and all(p.is_file() for p in linked), sorted(p for p in linked if not p.is_file())
-    assert len(page.images) == len(list(figures.glob("*.svg"))) > 0
+    # every anchor link of the contents leads to a heading of the page
+    anchors = {h["id"] for h in page.headings}
+    assert all(link[1:] in anchors for link in page.links if link.startswith("#")), sorted(set(page.links) - anchors)
+    # one image per figure the page shows: the SVG plots and grids (the full grids are linked, not shown)
+    assert len(page.images) == len([p for p in figures.glob("*.svg") if not p.name.startswith("grid_full__")]) > 0
     assert all(
         i["decoded"] and i["complete"] and i["naturalWidth"] > 0 and i["naturalHeight"] > 0 for i in page.images
     ), page.images
-    assert all(i["src"].startswith("data:image/svg+xml;base64,") for i in page.images)
+    assert all(i["src"].startswith("data:image/svg+xml;charset=utf-8,") for i in page.images)
     assert {u for u in page.requests if not u.startswith("data:")} == {html.resolve().as_uri()}
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 10_000
+    return page
 
 
 def test_report_html_loads_in_headless_chromium(tiny, tmp_path):
     """The screenshot is kept in this test's tmp folder: pytest's basetemp, e.g.
     /tmp/pytest-of-<user>/pytest-current/test_report_html_loads_in_head0/report.png."""
     _tmp, _spec, _table, run_dir, html = tiny
-    _assert_loads_cleanly(html, run_dir / "report" / "figures", tmp_path / "report.png")
+    page = _assert_loads_cleanly(html, run_dir / "report" / "figures", tmp_path / "report.png")
+    # The answer first: the leaderboard and every view's time against error, then the set-up (AO
+    # definition, timing), then the views; each grid's colour bars are there.
+    tops = {h["text"]: h["top"] for h in page.headings}
+    first_view = min(h["top"] for h in page.headings if h["level"] == 2 and "(" in h["text"] and " / " in h["text"])
+    assert tops["Leaderboard"] < tops["Time against rmse, every view"] < tops["AO definition"] < first_view
+    grids = [b for b in page.image_boxes if b["alt"].startswith("image grid")]
+    assert grids and all(len(b["bars"]) == 2 for b in grids), grids  # accessibility and signed error
 
 
 def test_comparison_html_loads_in_headless_chromium(tiny, run_b, tmp_path):

@@ -68,3 +68,90 @@ def test_text_is_escaped_and_the_figure_is_well_formed_xml():
     root = ET.fromstring(fig.svg())
     assert [t.text for t in root.iter("{http://www.w3.org/2000/svg}text")] == ['a < b & "c"']
     assert (root.get("width"), root.get("height")) == ("200", "100")
+
+
+def _note_boxes(svg: str) -> list[tuple[float, float, float, float]]:
+    """The boxes of the small (12 px) labels of an SVG, from their text, anchor and baseline, measured
+    with the figures' font (aobench.report.raster.text_size)."""
+    from aobench.report.raster import text_size
+
+    root = ET.fromstring(svg)
+    out = []
+    for t in root.iter("{http://www.w3.org/2000/svg}text"):
+        if t.get("font-size") != str(chart.NOTE_PX):
+            continue
+        w = text_size(t.text, chart.NOTE_PX)[0]
+        x, y = float(t.get("x")), float(t.get("y"))
+        x0 = {"start": x, "middle": x - w / 2, "end": x - w}[t.get("text-anchor")]
+        out.append((x0, y - chart.NOTE_PX, x0 + w, y + 3))
+    return out
+
+
+def test_the_flicker_plot_labels_never_overlap_nor_leave_the_axes():
+    """Twelve settings of three paths, bunched near one another and against the axes' edges: every
+    label drawn lies inside the panel and overlaps no other (boxes from the SVG's own text); those
+    that find no free place are left out and counted, never drawn over another."""
+    from aobench.report.temporal import flicker_error_figure
+
+    rows = []
+    for i in range(12):
+        path = ("orbit", "dolly", "pan")[i % 3]
+        rows.append({"scene": "bunny", "path": path, "method": f"m{i % 4}", "param_jitter": "hash", "post": "[]",
+                     "rmse_mean": 0.05 + 0.001 * i, "flicker": 0.01 + 0.0002 * (i % 5)})  # fmt: skip
+    fig = flicker_error_figure(rows)
+    svg = fig.svg()
+    (ax,) = fig.axes
+    boxes = _note_boxes(svg)
+    bx, by, bw, bh = ax.box
+    assert len(boxes) + ax.thinned == len(rows) and boxes
+    assert all(bx <= x0 and x1 <= bx + bw and by <= y0 and y1 <= by + bh for x0, y0, x1, y1 in boxes), boxes
+    overlaps = [(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]]  # fmt: skip
+    assert overlaps == []
+
+
+def test_place_labels_prefers_the_upper_right_and_refuses_what_has_no_room():
+    """A label 40 px wide at a point with room everywhere goes above right (4 px off); a second label
+    at the same point takes the next free place (below right); at a point in a panel too small for
+    any box, none."""
+    first, second = chart.place_labels([(100.0, 100.0, "abc"), (100.0, 100.0, "abc")], (0, 0, 400, 300), [])
+    assert first is not None and second is not None
+    assert first[0] == pytest.approx(104.0) and first[3] == pytest.approx(96.0)  # right of x, above y
+    assert second[0] == pytest.approx(104.0) and second[1] == pytest.approx(104.0)  # right of x, below y
+    assert chart.place_labels([(5.0, 5.0, "a long label")], (0, 0, 10, 10), []) == [None]
+
+
+def test_a_scale_turns_logarithmic_where_its_values_span_a_decade():
+    """Scale.auto: log for 0.01 to 0.1 (a ratio of 10), linear for 0.02 to 0.1 (5) and for values
+    that reach 0 (no log axis holds them)."""
+    for values, log in (([0.01, 0.05, 0.1], True), ([0.02, 0.1], False), ([0.0, 0.5, 10.0], False)):
+        scale = chart.Scale(auto=True)
+        scale.fit(np.array(values))
+        assert scale.log is log, values
+
+
+def test_crowded_ticks_are_thinned_to_powers_of_ten_then_every_other():
+    """1-2-5 ticks from 0.5 to 50 on a 120-px axis: their labels would overlap, so the powers of ten
+    (1, 10) are kept; on a wide axis every tick stays."""
+    scale = chart.Scale(log=True)
+    scale.fit(np.array([0.5, 50.0]), pad=0.0)
+    ticks = [(120 * math.log(t / 0.5) / math.log(100), chart.tick_text(t)) for t in scale.ticks]
+    thinned = chart.thin_ticks(ticks, scale, lambda s: chart.text_width(s) + 8)
+    assert [s for _p, s in thinned] == ["1", "10"]
+    wide = [(p * 10, s) for p, s in ticks]
+    assert chart.thin_ticks(wide, scale, lambda s: chart.text_width(s) + 8) == wide
+
+
+def test_a_narrow_colour_bar_labels_its_ends_only_and_is_marked():
+    """Three values fit a 300-px bar; on an 80-px one the middle value would touch its neighbours, so
+    only the ends are written. Each bar's box is in its data-box (what the browser test reads)."""
+    from aobench.report.raster import lut
+
+    fig = chart.Figure(400, 200)
+    fig.colour_bar_across(10, 10, 300, lut("RdBu"), -0.401, 0.401, "both")
+    fig.colour_bar_across(10, 100, 80, lut("RdBu"), -0.401, 0.401, "both")
+    root = ET.fromstring(fig.svg())
+    bars = [g for g in root.iter("{http://www.w3.org/2000/svg}g") if g.get("class") == "colourbar"]
+    assert [g.get("data-box") for g in bars] == ["10 10 300 14", "10 100 80 14"]
+    assert [t.text for t in bars[0].iter("{http://www.w3.org/2000/svg}text")] == ["-0.401", "0", "0.401"]
+    assert [t.text for t in bars[1].iter("{http://www.w3.org/2000/svg}text")] == ["-0.401", "0.401"]

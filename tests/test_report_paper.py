@@ -261,17 +261,22 @@ def _area_by_columns(points: list[tuple[float, float]], ref: tuple[float, float]
 
 def test_leaderboard_geometric_means_ranks_and_hypervolume(synthetic):
     """Per budget the geometric mean over the two views of the equal-time errors above: fast
-    sqrt(0.11 x 0.2), sqrt(0.07 x 0.2), sqrt(0.06 x 0.1); the path tracer none, sqrt(0.4 x 0.5),
-    sqrt(0.2 x 0.25); partial fits only alpha (0.02), so it is not ranked. Hypervolume reference
-    points: (2 x 32 ms, 1) on alpha and (2 x 64 ms, 1) on beta."""
+    sqrt(0.11 x 0.2), sqrt(0.07 x 0.2), sqrt(0.06 x 0.1); the path tracer none, 0.4 on alpha only (beta's
+    4 ms +-10% is cut by the budget: uncertain, not counted), sqrt(0.2 x 0.5) (beta's 16 ms +-10% again),
+    in its own CPU leaderboard (docs/reports.md, "CPU methods"), where it is the only
+    method; partial fits only alpha (0.02), so it is not ranked. Hypervolume reference points (from every
+    method of the view, as in its equal-time table): (2 x 32 ms, 1) on alpha and (2 x 64 ms, 1) on beta."""
     run_dir, _files = synthetic
     board = _by_method(run_dir / "report" / "tables" / "leaderboard.csv")
-    fast, pt, partial = board["fast"], board["pathtraced"], board["partial"]
+    fast, partial = board["fast"], board["partial"]
+    assert "pathtraced" not in board
+    pt = _by_method(run_dir / "report" / "tables" / "leaderboard_cpu.csv")["pathtraced"]
     assert [float(fast[f"geomean_{b}ms"]) for b in BUDGETS] == pytest.approx(
         [math.sqrt(0.11 * 0.2), math.sqrt(0.07 * 0.2), math.sqrt(0.06 * 0.1)], rel=1e-12
     )
     assert math.isnan(_num(pt["geomean_1ms"])) and pt["rank_1ms"] == ""
-    assert float(pt["geomean_4ms"]) == pytest.approx(math.sqrt(0.4 * 0.5)) and pt["rank_4ms"] == "2"
+    assert float(pt["geomean_4ms"]) == pytest.approx(0.4) and pt["views_4ms"] == "1" and pt["rank_4ms"] == ""
+    assert float(pt["geomean_16ms"]) == pytest.approx(math.sqrt(0.2 * 0.5)) and pt["rank_16ms"] == "1"
     assert [fast[f"rank_{b}ms"] for b in BUDGETS] == ["1", "1", "1"]
     assert float(partial["geomean_1ms"]) == pytest.approx(0.02) and partial["views_1ms"] == "1"
     assert partial["rank_1ms"] == "" and partial["views"] == "1"
@@ -333,8 +338,8 @@ def test_times_from_different_renderers_carry_the_warning(synthetic):
     md = (run_dir / "report.md").read_text()
     warning = "these times compare renderers, not algorithms: fast, partial on " + FAST_RENDERER
     assert warning in md and f"pathtraced on {PT_RENDERER}" in md and "CPU-only machine" in md
-    # at the leaderboard and, per view, at the summary and the time-against-error plot
-    assert md.count("these times compare renderers, not algorithms") == 1 + 2 * 2
+    # per view, at the summary and the time-against-error plot (the leaderboard holds the GL methods only)
+    assert md.count("these times compare renderers, not algorithms") == 2 * 2
 
 
 # ---------------------------------------------------------------- LaTeX, HTML, figures
@@ -487,3 +492,86 @@ def test_time_error_plot_is_log_log_with_a_marker_per_method_and_interval_bars(s
     expected = [x0 + width * math.log(t / ax.x.lo) / math.log(ax.x.hi / ax.x.lo) for t in (5.4, 6.6)]
     assert [float(v) for v in ax.px(np.array([5.4, 6.6]))] == pytest.approx(expected, abs=1e-9)
     assert f"M{expected[0]:.2f}".rstrip("0").rstrip(".") in svg
+
+
+# ---------------------------------------------------------------- navigation and figures for a paper
+
+
+def test_the_report_opens_with_contents_and_the_answer_and_folds_the_long_tables(synthetic):
+    """docs/reports.md, "Layout": a contents list whose links are the headings' anchors (GitHub's
+    rule, the same in report.md and report.html), the leaderboard and every view's time against
+    error first, then the set-up (AO definition, timing) and the views, the wide-interval rows (one here: beta's
+    fast samples=16 seed 0) and every Pareto setting folded in <details>, and the Files list as links."""
+    _run_dir, files = synthetic
+    md, html = files.markdown.read_text(), files.html.read_text()
+    assert "**Contents**" in md and '<nav class="toc">' in html
+    # anchors by GitHub's rule: lower case, punctuation dropped, spaces as hyphens, -1 for a repeat
+    assert "- [Leaderboard](#leaderboard)" in md
+    assert f"[alpha / main ({SIZE}x{SIZE})](#alpha--main-{SIZE}x{SIZE})" in md
+    assert "[Summary](#summary)" in md and "[Summary](#summary-1)" in md  # alpha's, then beta's
+    ids = set(re.findall(r'<h[1-3] id="([^"]+)"', html))
+    links = set(re.findall(r'<a href="#([^"]+)"', html))
+    assert links and links <= ids and {"leaderboard", "summary", "summary-1"} <= ids
+    order = [md.index(h) for h in ("## Leaderboard", "### Time against rmse, every view", "## AO definition", "## Timing",
+                                   "## alpha / main", "## beta / main", "## Files")]  # fmt: skip
+    assert order == sorted(order)
+    assert "overview__time_error.svg" in md
+    # folded: the wide intervals (after the warning that names them) and every Pareto setting
+    assert "<details><summary>The 1 row(s) with a wide interval</summary>" in md
+    wide_table = html.index('<div class="tabletitle">1 row(s) whose 95% time interval is wider')
+    assert html.rfind("<details>", 0, wide_table) > html.rfind("</details>", 0, wide_table)
+    assert md.count("<details><summary>Speed-up of every Pareto setting") == 2
+    # the Files list: every file a link relative to the report
+    files_part = md[md.index("## Files") :]
+    assert f"[report/tables/summary__{_view_id('alpha')}.csv](report/tables/summary__{_view_id('alpha')}.csv)" in files_part
+    assert f'<a href="report/figures/grid_full__{_view_id("alpha")}.svg">' in html
+
+
+def test_figure_titles_carry_no_machine_and_captions_carry_machine_and_load(synthetic):
+    """The machine string of the synthetic manifest is the captions', never a figure's text; the load
+    averages 3.5 and 4.25 of its manifest follow it."""
+    run_dir, files = synthetic
+    machine = json.loads((run_dir / "manifest.json").read_text())["machine"]
+    figures = files.figures_dir
+    cpu = machine.get("cpu") or machine.get("processor")
+    assert cpu
+    for svg in figures.glob("*.svg"):
+        assert cpu not in svg.read_text(), svg.name
+    md = files.markdown.read_text()
+    caption = md.split("![time against rmse, alpha/main]")[1].split("\n\n")[1]
+    assert cpu in caption and "load average 3.50 before the run, 4.25 after" in caption
+
+
+def test_paper_writes_each_figure_for_one_and_two_columns_with_the_tables(synthetic, tmp_path, capsys):
+    """--paper: each figure as <name>.1col and .2col, SVG and PDF, 3.33 in and 7 in wide (the PDF's
+    MediaBox in points: 72 a inch), plots drawn anew at that width (the SVG's viewBox is 3.33 x 130 =
+    433 px wide: text stays 14 px at 130 dpi); every table's LaTeX beside them, and figures.tex."""
+    import xml.etree.ElementTree as ET
+
+    run_dir, _files = synthetic
+    out = tmp_path / "paper"
+    assert main([str(run_dir), "--out", str(out), "--paper"]) == 0
+    assert "for a paper:" in capsys.readouterr().out
+    folder = out / "report" / "paper"
+    names = {p.name for p in folder.iterdir()}
+    stems = [f"time_error__{_view_id('alpha')}", f"grid__{_view_id('beta')}", "overview__time_error"]
+    stems += [f"sweep__{_view_id('alpha')}__fast"]
+    for stem in stems:
+        for size, inches in (("1col", 3.33), ("2col", 7.0)):
+            assert {f"{stem}.{size}.svg", f"{stem}.{size}.pdf"} <= names, (stem, size)
+            root = ET.parse(folder / f"{stem}.{size}.svg").getroot()
+            assert root.get("width") == f"{inches:.3f}in"
+            pdf = (folder / f"{stem}.{size}.pdf").read_bytes()
+            box = re.search(rb"/MediaBox \[ ?0 0 ([0-9.]+) ([0-9.]+) ?\]", pdf)
+            assert pdf[:5] == b"%PDF-" and box and float(box[1]) == pytest.approx(inches * 72, abs=1.0)
+    plot = ET.parse(folder / f"time_error__{_view_id('alpha')}.1col.svg").getroot()
+    assert plot.get("viewBox").split()[2] == "433"  # drawn 433 px wide, not the page's 1118 px scaled down
+    texts = [t.text for t in plot.iter("{http://www.w3.org/2000/svg}text")]
+    assert "alpha / main: time against rmse" not in texts  # no title: the caption is LaTeX's
+    assert {f"summary__{_view_id('alpha')}.tex", "leaderboard.tex", "figures.tex"} <= names
+    index = (folder / "figures.tex").read_text()
+    assert f"\\includegraphics[width=\\columnwidth]{{time_error__{_view_id('alpha')}.1col.pdf}}" in index
+    assert f"\\includegraphics[width=\\textwidth]{{time_error__{_view_id('alpha')}.2col.pdf}}" in index
+    assert index.count("\\begin{figure*}") == index.count("\\begin{figure}") > 0
+    # without --paper there is no paper folder
+    assert not (run_dir / "report" / "paper").exists()

@@ -736,7 +736,7 @@ def test_preview_refuses_paths_outside_its_folder(tmp_path, capsys, ctx):
     out = tmp_path / "deep" / "previews"
     assert main(["preview", str(bad), "--out", str(out)]) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"{bad}:1: name: scene name: '../escaped' is not a valid name" in err
+    assert err.count("\n") == 1 and f"{bad}:1:7: name: scene name: '../escaped' is not a valid name" in err
     scene = scene_from_dict({"objects": [{"shape": "box"}], "cameras": [CAMERA]})
     for name, cam_name in (("../escaped", "main"), ("ok", "../../../escaped")):
         made = dataclasses.replace(scene, name=name, cameras=(dataclasses.replace(scene.cameras[0], name=cam_name),))

@@ -90,7 +90,7 @@ def test_a_non_finite_transform_value_is_refused_naming_its_key(tmp_path, transf
     (tmp_path / "tri.obj").write_text(TRIANGLE + "f 1 2 3\n")
     obj = {"shape": "mesh", "path": "tri.obj"} if shape == "mesh" else {"shape": "sphere"}
     scene = _scene(tmp_path, _floor_and({**obj, "transform": transform}))
-    with pytest.raises(ConfigError, match=r"scene\.yaml:\d+: ") as info:
+    with pytest.raises(ConfigError, match=r"scene\.yaml:\d+:\d+: ") as info:
         load_scene(scene, geometry=False)
     assert needle in str(info.value)
 

@@ -375,7 +375,7 @@ def _cli(argv):
     [
         (["--methods", "no_such_method"], "unknown method 'no_such_method'"),
         (["--methods", ","], "--methods names no method"),
-        (["--stressors", "no_such"], "unknown stressors"),
+        (["--stressors", "no_such"], "unknown stressor 'no_such'; the stressors are: near_far, "),
     ],
 )
 def test_bad_cli_input_is_one_user_error(tmp_path, argv, needle):

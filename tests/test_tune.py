@@ -338,7 +338,7 @@ def test_a_preset_stands_for_its_values_under_the_explicit_ones():
     assert _Preset.resolve({"preset": "medium"}) == {"steps": 4, "mode": "b"}
     assert _Preset.resolve({"preset": "medium", "steps": 5}) == {"steps": 5, "mode": "b"}
     with pytest.raises(
-        ParamError, match="method 'preset_probe' has no preset 'ultra' \\(presets: low, medium, high\\)"
+        ParamError, match="method 'preset_probe' has no preset 'ultra'; its presets: low, medium, high"
     ):
         _Preset.resolve({"preset": "ultra"})
 
@@ -368,7 +368,7 @@ def test_experiments_name_presets_resolved_at_plan_time(tmp_path):
     plan = make_plan({**base, "methods": [{"name": "hbao", "params": {"preset": ["low", "high"], "jitter": "none"}}]})
     for job, preset in zip(plan.runs, ["low", "high"], strict=True):
         assert job.params == hbao.canonical(hbao.resolve({**hbao.presets[preset], "jitter": "none"}))
-    with pytest.raises(ConfigError, match=r"methods\[0\]\.params: method 'hbao' has no preset 'ultra'"):
+    with pytest.raises(ConfigError, match=r"methods\[0\]\.params\.preset: method 'hbao' has no preset 'ultra'"):
         make_plan({**base, "methods": [{"name": "hbao", "params": {"preset": "ultra"}}]})
 
 

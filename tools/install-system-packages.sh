@@ -2,9 +2,10 @@
 # Debian packages aobench needs: a libLLVM >= 16 for drjit's llvm backend (drjit aborts with
 # bookworm's LLVM 15), Mesa's EGL + llvmpipe for headless OpenGL, and cairo with the DejaVu fonts
 # for the report's PNG and PDF copies of its SVG figures (CairoSVG). Idempotent: when all
-# are present this is one dpkg query and no network.
+# are present this is one dpkg query and no network. glslang-tools and spirv-tools compile each
+# method's shader to SPIR-V for its instruction count (docs/timing.md, "Counted cost").
 set -euo pipefail
-packages=(libllvm19 libegl1 libegl-mesa0 libgl1-mesa-dri libcairo2 fonts-dejavu-core)
+packages=(libllvm19 libegl1 libegl-mesa0 libgl1-mesa-dri libcairo2 fonts-dejavu-core glslang-tools spirv-tools)
 
 if ! command -v dpkg-query >/dev/null 2>&1; then
     # not Debian: only check what drjit needs and say what to install

@@ -1,4 +1,5 @@
-"""The ``aobench list`` verb: the methods with their parameters and presets, and the shipped scenes.
+"""The ``aobench list`` verb: the methods with their parameters and presets, the shipped scenes and
+the shipped experiments.
 
 Only the command line's small modules load with it (``aobench`` builds every verb's parser on every call,
 ``--help`` included); what the verb runs loads when it runs.
@@ -16,7 +17,9 @@ from aobench.errors import UserError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("list", help="list methods with their parameters, and the shipped scenes")
+    p = subparsers.add_parser(
+        "list", help="list methods with their parameters, the shipped scenes and the shipped experiments"
+    )
     p.add_argument("--plugin-path", action="append", default=[], help="a plugin folder (repeatable)")
     p.add_argument("--scenes", default=None, help="folder of scene files (default: the shipped scenes)")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
@@ -94,12 +97,12 @@ def cmd_list(args: argparse.Namespace) -> int:
         for name, cls in sorted(reg.methods.items())
     ]
     errors = [{"plugin": e.plugin, "origin": e.origin, "error": e.message} for e in reg.errors]
+    experiment_dir = catalog.shipped_dir("experiments")
+    experiments = shipped_experiments(experiment_dir)
     if args.json:
-        print(
-            json.dumps(
-                {"methods": methods, "broken_plugins": errors, "scene_dir": str(scene_dir), "scenes": scenes}, indent=2
-            )
-        )
+        listing = {"methods": methods, "broken_plugins": errors, "scene_dir": str(scene_dir), "scenes": scenes}
+        listing.update({"experiment_dir": str(experiment_dir), "experiments": experiments})
+        print(json.dumps(listing, indent=2))
         return 0
     from rich.table import Table
 
@@ -133,4 +136,42 @@ def cmd_list(args: argparse.Namespace) -> int:
             tags = f" [{', '.join(row['tags'])}]" if row["tags"] else ""
             t.add_row(row["name"], str(row["triangles"]), ", ".join(row["cameras"]), row["description"] + tags)
     con.print(t)
+    t = Table(
+        "experiment",
+        "methods",
+        "description",
+        title=f"shipped experiments (in {experiment_dir}; `aobench run NAME` runs one)",
+        title_justify="left",
+    )
+    for row in experiments:
+        if "error" in row:
+            t.add_row(row["name"], "-", f"[red]{row['error']}[/red]")
+        else:
+            t.add_row(row["name"], ", ".join(row["methods"]), row["description"])
+    con.print(t)
     return 0
+
+
+def shipped_experiments(folder: Path) -> list[dict[str, Any]]:
+    """The shipped experiment files (aobench/catalog.py) by name: file, description, the methods they
+    run and their scenes; a file that does not validate is listed with its error."""
+    from aobench.experiment.plan.schema import ExperimentFile
+    from aobench.scene.loader import parse_yaml
+
+    out: list[dict[str, Any]] = []
+    for f in sorted(folder.glob("*.yaml")):
+        try:
+            spec, _ = parse_yaml(f, ExperimentFile)
+        except UserError as exc:
+            out.append({"name": f.stem, "file": str(f), "error": str(exc)})
+            continue
+        out.append(
+            {
+                "name": f.stem,
+                "file": str(f),
+                "description": " ".join(spec.description.split()),
+                "methods": list(dict.fromkeys(m.name for m in spec.methods)),
+                "scenes": [e.name or e.path for e in spec.scenes],
+            }
+        )
+    return out

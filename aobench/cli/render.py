@@ -170,7 +170,12 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     args.plugin_path = plugin_paths(args.plugin_path)
     cls = discover(args.plugin_path).get(args.method)
-    params = cls.resolve(_parse_params(args.param), definition)
+    given = _parse_params(args.param)
+    try:
+        params = cls.resolve(given, definition)
+    except UserError as exc:  # name the option, as every other bad option is named
+        param = getattr(exc, "param", None)
+        raise UserError(f"--param {param}: {exc}" if param in given else f"--param: {exc}") from None
     scene = load_scene(scene_file(args.scene))
     camera = scene.camera(args.camera)
     if args.resolution:

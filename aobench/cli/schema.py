@@ -17,12 +17,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "schema", help="print the JSON Schema of experiment or scene files (for editors and checkers)"
     )
     p.add_argument("kind", choices=KINDS, help="which file format: experiment or scene")
+    p.add_argument(
+        "--plugin-path",
+        action="append",
+        default=[],
+        help="a plugin folder whose methods the experiment schema lists too (repeatable)",
+    )
     p.set_defaults(func=cmd_schema)
     return p
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
+    from aobench.cli.common import plugin_paths
     from aobench.schemas import schema_text
 
-    sys.stdout.write(schema_text(args.kind))
+    sys.stdout.write(schema_text(args.kind, plugin_paths(args.plugin_path)))
     return 0

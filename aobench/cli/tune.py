@@ -24,7 +24,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--budget-ms", type=float, nargs="+", default=None, metavar="B", help="time budgets (override tune.budgets_ms)"
     )
     p.add_argument("--trials", type=int, default=None, help="how many trials (override tune.trials)")
-    p.add_argument("--out", default=None, help="output folder (default <output>/<experiment>/tune-<method>)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="the study's folder, refused when it holds a study already (default: a new folder per study, "
+        "<output>/<experiment>/tune-<method>/<study-id>, named by tune-<method>/latest)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="stdout holds only the output folder's path")
     p.set_defaults(func=cmd_tune)
     return p
@@ -60,10 +65,32 @@ def cmd_tune(args: argparse.Namespace) -> int:
         for row in result.best.to_dict("records"):
             budget = "none" if pd.isna(row["budget_ms"]) else f"{row['budget_ms']:g}"
             cells = [f"{row[k]:.5g}" for k in ("train_error", "test_error", "gap", "time_ms")]
-            t.add_row(budget, row["setting"], *cells, row["status"], row["params"])
+            t.add_row(budget, row["setting"], *cells, row["status"], params_text(row["params"]))
         console().print(t)
         print(f"{result.cache_hits} of {len(result.trials)} trials read from the store", file=sys.stderr)
     print(f"tune: {result.out}")
     if not args.quiet:
         print(f"report: {result.out / 'report.html'}")
     return 0
+
+
+def params_text(params: str) -> str:
+    """A trial's parameters (JSON) as an experiment file writes them, numbers as people write them:
+    ``directions: 8, max_radius_px: 11515.4`` (six significant digits; the trials table keeps every digit)."""
+    import json
+
+    try:
+        values = json.loads(params)
+    except (TypeError, ValueError):
+        return str(params)
+    if not isinstance(values, dict):
+        return str(params)
+
+    def shown(value) -> str:
+        if isinstance(value, bool):
+            return "true" if value else "false"
+        if isinstance(value, float):
+            return f"{value:.6g}"
+        return str(value)
+
+    return ", ".join(f"{k}: {shown(v)}" for k, v in values.items())

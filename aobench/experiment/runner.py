@@ -30,6 +30,7 @@ from aobench.experiment.record.output_folder import (
     Stop,
     new_run_folder,
     output_lock,
+    point_latest,
     run_identity,
 )
 from aobench.experiment.record.result import RunResult
@@ -96,6 +97,8 @@ def run_task(job: MethodJob, plan: Plan, fresh_after: float | None) -> RunTask:
         rel_ci=timing.rel_ci,
         heightfield=job.heightfield,
         history=job.history,
+        limit=job.limit,
+        skip_metrics=plan.skipped_metrics,
     )
 
 
@@ -317,6 +320,7 @@ def _run_folder(plan: Plan, force: bool, progress: bool, executor_name: str, add
     manifest.update(manifest_end(plan, rows, status, done.reference_errors, done.task_seconds, fault))
     manifest.update({"wall_time_s": time.perf_counter() - t_start, "load_avg_after": load_average()})
     write_manifest(run_dir, manifest)
+    point_latest(run_dir)  # the folder is finished: <output>/<experiment>/latest names it
     if fault is not None:
         raise fault
     return run_dir, rows, manifest, status
@@ -391,7 +395,11 @@ def print_plan(plan: Plan, file=None) -> None:
     counts = plan.counts()
     print(
         f"experiment {plan.name}: {len(plan.views)} views (scene x camera x resolution), "
-        f"AO {', '.join(str(d.as_dict()) for d in plan.definitions)}",
+        # as the experiment file writes it (ao: {radius: 1, ...}), not as a Python dict
+        "ao: "
+        + "; ".join(
+            f"{{radius: {d.radius:g}, falloff: {d.falloff}, weighting: {d.weighting}}}" for d in plan.definitions
+        ),
         file=file,
     )
     for kind, (total, cached) in counts.items():

@@ -21,6 +21,8 @@ import re
 from collections.abc import Mapping
 from pathlib import Path
 
+from aobench.glsl.fetch_count import COUNT_DEFINE, instrument
+
 SHARED_DIR = Path(__file__).parent
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$')
 LINE_BLOCK = 100_000
@@ -50,7 +52,8 @@ def _format_value(value: object) -> str:
 
 
 def load_shader(path: Path, defines: Mapping[str, object] | None = None) -> str:
-    """Source text of ``path`` with includes expanded and ``defines`` placed after ``#version``."""
+    """Source text of ``path`` with includes expanded and ``defines`` placed after ``#version``; with
+    the ``AOB_COUNT_FETCHES`` define, its fetch-counting build (aobench/glsl/fetch_count.py)."""
     path = Path(path)
     body = _expand(path, {})
     lines = body.splitlines()
@@ -59,7 +62,10 @@ def load_shader(path: Path, defines: Mapping[str, object] | None = None) -> str:
     header = [
         f"#define {k} {_format_value(v)}" if v is not None else f"#define {k}" for k, v in (defines or {}).items()
     ]
-    return "\n".join([lines[0], *header, _line_directive(0, 2), *lines[1:]]) + "\n"
+    source = "\n".join([lines[0], *header, _line_directive(0, 2), *lines[1:]]) + "\n"
+    if defines and COUNT_DEFINE in defines:  # the fetch-counting build (aobench/glsl/fetch_count.py)
+        source = instrument(source)
+    return source
 
 
 def source_files(path: Path) -> list[Path]:

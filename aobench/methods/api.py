@@ -15,6 +15,7 @@ import contextlib
 import functools
 import hashlib
 import inspect
+import math
 import sys
 import traceback
 from abc import ABC, abstractmethod
@@ -260,6 +261,10 @@ class Method(ABC):
     paper: ClassVar[str] = ""  # the publication the method implements, as a citation
     # named parameter sets ("low", "medium", "high": three time budgets), used as `params: {preset: ...}`
     presets: ClassVar[dict[str, dict[str, Any]]] = {}
+    # the parameters that set how the method samples, not what it estimates: its sample counts (int
+    # parameters whose range starts at 1 or above), its sampling pattern (a jitter mode) and its seeds; the
+    # converged limit changes only these (docs/plugins.md, "Sample parameters"; docs/metrics.md, "The error split")
+    sample_params: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """A subclass's constructor and prepare run under plugin_output; a write into a read-only
@@ -286,6 +291,50 @@ class Method(ABC):
     def canonical(cls, params: Mapping[str, Any]) -> dict:
         """Resolved ``params`` with the parameters that have no effect at their defaults (``unused_when``)."""
         return canonical_params(cls.name, cls.params, params)
+
+    @classmethod
+    def sample_counts(cls) -> tuple[str, ...]:
+        """The sample counts among ``sample_params``: int parameters whose range starts at 1 or above."""
+        by_name = {p.name: p for p in cls.params}
+        return tuple(n for n in cls.sample_params if _is_count(by_name[n]))
+
+    @classmethod
+    def sample_seeds(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """The seeds among ``sample_params`` that have an effect in the resolved ``params`` (HBAO's seed
+        has none with ``jitter: none``, its ``unused_when``)."""
+        by_name = {p.name: p for p in cls.params}
+        out = []
+        for n in cls.sample_params:
+            p = by_name[n]
+            if _is_count(p) or p.kind is not int:
+                continue
+            if p.unused_when is not None and params.get(p.unused_when[0]) == p.unused_when[1]:
+                continue
+            out.append(n)
+        return tuple(out)
+
+    @classmethod
+    def at_sample_scale(cls, params: Mapping[str, Any], scale: int, seed: int = 0) -> dict[str, Any]:
+        """The resolved ``params`` with every sample count at ``scale`` times its declared default
+        (clamped to its range's maximum), every seed of ``sample_params`` (an int that is no count) at its
+        default plus ``seed`` and every other one (a pattern) at its default; the other parameters as given,
+        so two settings that differ only in sample parameters give the same result (docs/plugins.md,
+        "Sample parameters"). A method whose sample
+        parameters constrain each other overrides this to keep the constraint (SAO: turns co-prime to
+        samples)."""
+        by_name = {p.name: p for p in cls.params}
+        out = dict(params)
+        for n in cls.sample_params:
+            p = by_name[n]
+            if _is_count(p):
+                assert p.range is not None  # _is_count: a count has a range
+                out[n] = int(min(p.default * scale, p.range[1]))
+            elif p.kind is int and p.default is not None:
+                hi = p.range[1] if p.range is not None else math.inf
+                out[n] = int(min(p.default + seed, hi))
+            else:
+                out[n] = p.default
+        return out
 
     @classmethod
     def source_dir(cls) -> Path:
@@ -320,6 +369,11 @@ class Method(ABC):
             name = str(p.relative_to(folder)) if p.is_relative_to(folder) else f"shared/{p.name}"
             h.update(name.encode() + b"\0" + p.read_bytes() + b"\0")
         return h.hexdigest()
+
+
+def _is_count(p: Param) -> bool:
+    """A sample count: an int parameter whose range starts at 1 or above (a seed's starts at 0)."""
+    return p.kind is int and p.range is not None and p.range[0] >= 1
 
 
 def _labelling(prepare: Callable) -> Callable:
@@ -369,6 +423,11 @@ def check_declaration(cls: type) -> None:
         p.check_declaration(name)
     check_unused_when(name, cls.params)
     check_presets(name, cls.params, cls.presets)
+    sample = getattr(cls, "sample_params", ())
+    if not isinstance(sample, tuple) or not set(sample) <= set(names) or len(set(sample)) != len(sample):
+        raise DeclarationError(
+            f"method {name!r}: sample_params must be a tuple of distinct parameter names, got {sample!r}"
+        )
     bad = set(cls.channels) - set(CHANNELS)
     if not isinstance(cls.channels, tuple) or bad:
         raise DeclarationError(f"method {name!r}: channels must be a tuple drawn from {CHANNELS}, got {cls.channels!r}")

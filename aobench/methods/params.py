@@ -103,20 +103,25 @@ reachable); NaN is always refused. A non-finite value would otherwise reach the 
             or (kind is str and isinstance(value, str))
         )
         if not ok:
-            raise ParamError(f"{where} must be {kind.__name__}, got {value!r}")
+            raise _at(ParamError(f"{where} must be {kind.__name__}, got {value!r}"), self.name, value)
         if kind is float:
             value = float(value)
             if math.isnan(value):
-                raise ParamError(f"{where} must be a number, got NaN")
+                raise _at(ParamError(f"{where} must be a number, got NaN"), self.name, value)
             if math.isinf(value) and not self.allow_inf:
-                raise ParamError(f"{where} must be a finite number, got {value!r}")
+                raise _at(ParamError(f"{where} must be a finite number, got {value!r}"), self.name, value)
         if self.range is not None:
             lo, hi = self.range
             low_ok = value > lo if self.exclusive_min else value >= lo
             if not (low_ok and value <= hi):
-                raise ParamError(f"{where} = {value!r} is outside its range {self.describe_range()}")
+                raise _at(
+                    ParamError(f"{where} = {value!r} is outside its range {self.describe_range()}"), self.name, value
+                )
         if self.choices is not None and value not in self.choices:
-            raise ParamError(f"{where} = {value!r} is not one of {list(self.choices)}")
+            from aobench.suggest import did_you_mean
+
+            hint = did_you_mean(value, self.choices, what="they are")
+            raise _at(ParamError(f"{where} = {value!r} is not one of its choices{hint}"), self.name, value)
         return value
 
     def describe_range(self) -> str:
@@ -127,7 +132,7 @@ reachable); NaN is always refused. A non-finite value would otherwise reach the 
             # an infinite bound is open unless the parameter admits inf
             left = "(" if self.exclusive_min or (math.isinf(lo) and not self.allow_inf) else "["
             right = ")" if math.isinf(hi) and not self.allow_inf else "]"
-            return f"{left}{lo:g}, {hi:g}{right}"
+            return f"{left}{number_text(lo, self.kind)}, {number_text(hi, self.kind)}{right}"
         return "on | off" if self.kind is bool else ""
 
     def describe_default(self) -> str:
@@ -140,6 +145,24 @@ reachable); NaN is always refused. A non-finite value would otherwise reach the 
         return str(self.default)
 
 
+def number_text(value: float, kind: type = float) -> str:
+    """A bound as people write it: 2147483647 (not 2.14748e+09), 16384, 0.5, 1e9, inf."""
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    if kind is int or (float(value).is_integer() and abs(value) < 1e15 and len(str(int(value))) <= 7):
+        return str(int(value))
+    text = f"{value:.6g}"
+    mantissa, _, exponent = text.partition("e")
+    return mantissa + (f"e{int(exponent)}" if exponent else "")
+
+
+def _at(error: ParamError, param: str, value: Any = None, key: bool = False) -> ParamError:
+    """``error`` marked with the parameter it is about (and the value, or ``key`` for an unknown
+    name), so that the experiment planner can name the file's line and column of it."""
+    error.param, error.value, error.key = param, value, key  # type: ignore[attr-defined]
+    return error
+
+
 def resolve_params(
     owner: str, declared: tuple[Param, ...], given: Mapping[str, Any], definition: AODefinition | None = None
 ) -> dict[str, Any]:
@@ -147,7 +170,10 @@ def resolve_params(
     by_name = {p.name: p for p in declared}
     unknown = sorted(set(given) - set(by_name))
     if unknown:
-        raise ParamError(f"method {owner!r} has no parameter {unknown[0]!r} (parameters: {sorted(by_name)})")
+        from aobench.suggest import did_you_mean
+
+        hint = did_you_mean(unknown[0], by_name, what="its parameters")
+        raise _at(ParamError(f"method {owner!r} has no parameter {unknown[0]!r}{hint}"), unknown[0], key=True)
     out: dict[str, Any] = {}
     for p in declared:
         if p.name in given:
@@ -170,8 +196,10 @@ def with_preset(owner: str, presets: Mapping[str, Mapping[str, Any]], given: Map
         return dict(given)
     name = given[PRESET_KEY]
     if not isinstance(name, str) or name not in presets:
-        known = ", ".join(presets) or "none declared"
-        raise ParamError(f"method {owner!r} has no preset {name!r} (presets: {known})")
+        from aobench.suggest import did_you_mean
+
+        hint = did_you_mean(name, presets, what="its presets") or "; it declares no presets"
+        raise _at(ParamError(f"method {owner!r} has no preset {name!r}{hint}"), PRESET_KEY, name)
     return {**presets[name], **{k: v for k, v in given.items() if k != PRESET_KEY}}
 
 

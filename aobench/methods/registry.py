@@ -91,7 +91,13 @@ class Registry:
         broken = [e for e in self.errors if e.plugin == name]
         if broken:
             raise UserError(f"method {name!r} failed to load: {broken[0].message}")
-        raise UserError(f"unknown method {name!r} (known: {sorted(self.methods)})")
+        from aobench.suggest import did_you_mean
+
+        hint = did_you_mean(name, sorted(self.methods), listing="`aobench list` lists them", what="known methods")
+        raise UserError(
+            f"unknown method {name!r}{hint} (a plugin's methods load from its folder: --plugin-path DIR, "
+            "or plugin_paths: [DIR] in an experiment file)"
+        )
 
     def add(self, cls: type[Method], origin: str) -> None:
         if cls.name in self.methods and self.methods[cls.name] is not cls:

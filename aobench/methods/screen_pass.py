@@ -26,7 +26,7 @@ from aobench.errors import MethodError
 from aobench.glsl import load_shader
 from aobench.glsl.source import declared_uniforms, locate_compile_log
 from aobench.methods.api import Frame, Method, Pass
-from aobench.runtime.gl import release_gl
+from aobench.runtime.gl import cpu_rasterizer, release_gl
 
 _VERTEX = """#version 430
 // One triangle covering the screen; no vertex buffer needed.
@@ -72,6 +72,9 @@ class GLScreenMethod(Method):
         d["AO_WEIGHTING"] = WEIGHTINGS.index(frame.definition.weighting)
         for c in self.channels:
             d[f"HAS_{c.upper()}"] = None
+        # 1 on llvmpipe and other CPU rasterizers, 0 on a GPU: the variant of a shader shaped for
+        # llvmpipe (docs/methods.md, "Shaders on llvmpipe and on a GPU")
+        d["AOB_CPU_RASTERIZER"] = int(cpu_rasterizer(frame.ctx)) if frame.ctx is not None else 1
         return d
 
     def uniforms(self, frame: Frame, params: Mapping[str, Any]) -> dict[str, Any]:

@@ -124,6 +124,27 @@ def _device_hits(pixel: np.ndarray, mask: np.ndarray, host: dict) -> PrimaryHits
     return hits
 
 
+def given_hits(
+    pixel: np.ndarray,
+    mask: np.ndarray,
+    points: np.ndarray,
+    normals_geo: np.ndarray,
+    normals_shading: np.ndarray,
+    offsets: np.ndarray,
+) -> PrimaryHits:
+    """Primary hits given instead of traced (the height-field reference's G-buffer pixels: its
+    surface's vertices, aobench/reference/heightfield.py), for ao_pass; shape and prim are 0."""
+    host = {
+        "points": np.ascontiguousarray(points, np.float32),
+        "normals_geo": np.ascontiguousarray(normals_geo, np.float32),
+        "normals_shading": np.ascontiguousarray(normals_shading, np.float32),
+        "offsets": np.ascontiguousarray(offsets, np.float32),
+        "shape": np.zeros(len(pixel), np.int32),
+        "prim": np.zeros(len(pixel), np.int64),
+    }
+    return _device_hits(np.asarray(pixel, np.uint32), mask, host)
+
+
 def trace_primary(mi_scene, camera: Camera, ray_budget: int = DEFAULT_RAY_BUDGET) -> PrimaryHits:
     import drjit as dr
     import mitsuba as mi

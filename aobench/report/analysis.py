@@ -110,6 +110,7 @@ class Setting:
     frame: Any = field(repr=False)  # the method's scored rows, grouped by setting (pandas DataFrame)
     span: tuple[int, int] = (0, 0)  # this setting's rows in ``frame``
     typical: int = 0  # the seed whose error lies nearest the mean, within the span
+    seed_errors: tuple[float, ...] = ()  # each seed's error, in row order (what a bootstrap over seeds resamples)
 
     # The rows are sliced out of ``frame`` when asked for: most settings are only plotted and
     # tabulated from the numbers above, and a slice of the wide results table costs more than they do.
@@ -130,6 +131,14 @@ class Setting:
         values = self.rows[column].to_numpy(float)
         values = values[np.isfinite(values)]
         return float(values.mean()) if values.size else math.nan
+
+    def median(self, column: str) -> float:
+        """The median over seeds of another stored column (a time, as ``time_ms`` is of the medians)."""
+        if column not in self.rows:
+            return math.nan
+        values = self.rows[column].to_numpy(float)
+        values = values[np.isfinite(values)]
+        return float(np.median(values)) if values.size else math.nan
 
     @property
     def relative_half_width(self) -> float:
@@ -176,6 +185,7 @@ def settings(method_rows, metric: str) -> list[Setting]:
                 ordered,
                 (start, int(end)),
                 int(np.argmin(np.abs(errors - mean))),
+                tuple(float(e) for e in errors),
             )
         )
     return out

@@ -1,19 +1,21 @@
 """Methods compared at a fixed budget: the equal-time table (each method's best error within a time
 budget), the equal-error table (each method's fastest time to reach an error), and the cross-scene
-leaderboard (per method, the geometric mean over views of its error at each budget, its rank, and
-its Pareto hypervolume in log time and log error).
+leaderboard (per method, the geometric mean over views of its error at each budget, its bootstrap
+interval, its rank with ties, and its Pareto hypervolume in log time and log error).
 
 Everything works on settings (``analysis.settings``: a method's rows with the seed averaged out),
-so a lucky seed never wins a budget. The budgets are ``report: {budgets_ms: [...]}`` in the
-experiment file (the manifest's copy of it), else ``DEFAULT_BUDGETS_MS``; the target errors are
-``report: {errors: [...]}``, else the errors of the path tracer's own settings (so each column
-reads "as good as pathtraced at N spp").
+so a lucky seed never wins a budget. A setting *fits* a budget only when the upper end of its time's
+95% interval does; a budget inside the interval leaves it *uncertain*: not counted as fitting, but
+shown (docs/reports.md, "Time budgets through timing noise"). The budgets are
+``report: {budgets_ms: [...]}`` in the experiment file (the manifest's copy of it), else
+``DEFAULT_BUDGETS_MS``; the target errors are ``report: {errors: [...]}``, else the errors of the
+path tracer's own settings (so each column reads "as good as pathtraced at N spp").
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -66,9 +68,29 @@ def error_targets(spec: dict[str, Any], by_method: dict[str, list[Setting]]) -> 
     return out
 
 
+def fits(setting: Setting, budget_ms: float) -> bool:
+    """The setting's time fits the budget beyond doubt: the upper end of its 95% interval does (the
+    median where a run folder has no interval, ``analysis.settings``)."""
+    return setting.time_high <= budget_ms
+
+
+def uncertain(setting: Setting, budget_ms: float) -> bool:
+    """The budget falls inside the setting's 95% time interval: it may or may not fit."""
+    return setting.time_low <= budget_ms < setting.time_high
+
+
 def best_within(method_settings: list[Setting], budget_ms: float) -> Setting | None:
-    """The best setting (lowest mean error; ties by the worst seed) whose median time is within the budget."""
-    return best_setting([s for s in method_settings if s.time_ms <= budget_ms])
+    """The best setting (lowest mean error; ties by the worst seed) whose time interval fits the budget."""
+    return best_setting([s for s in method_settings if fits(s, budget_ms)])
+
+
+def better_uncertain(method_settings: list[Setting], budget_ms: float, chosen: Setting | None) -> Setting | None:
+    """The best setting the budget leaves uncertain, when it beats ``chosen`` (the best that fits, or
+    None): what the method might reach within the budget if the timing noise were smaller."""
+    best = best_setting([s for s in method_settings if uncertain(s, budget_ms)])
+    if best is None or (chosen is not None and not best.error < chosen.error):
+        return None
+    return best
 
 
 def fastest_to(method_settings: list[Setting], target: float) -> Setting | None:
@@ -132,6 +154,13 @@ def settings_hypervolume(method_settings: list[Setting], ref: Reference) -> floa
 # ---------------------------------------------------------------------------------------------------
 
 
+# The bootstrap behind the leaderboard's intervals: this many resamples of the views (and, within each
+# view, of the chosen setting's seeds), from a generator seeded with this, so a report is reproducible.
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_LEVEL = 0.95
+
+
 @dataclass(frozen=True)
 class Standing:
     """One method on the leaderboard."""
@@ -142,6 +171,18 @@ class Standing:
     rank: dict[float, int | None]  # budget -> rank among methods covering every view (None: not ranked)
     hypervolume: float  # mean over the views it has settings in
     views: int  # views it has settings in
+    low: dict[float, float] = field(default_factory=dict)  # budget -> the geometric mean's bootstrap interval
+    high: dict[float, float] = field(default_factory=dict)
+    tied: dict[float, bool] = field(default_factory=dict)  # budget -> another ranked method shares the rank
+    uncertain: dict[float, int] = field(default_factory=dict)  # budget -> views where an uncertain setting beats the pick
+    picks: dict[float, list[Setting]] = field(default_factory=dict, repr=False)  # budget -> the chosen setting per view
+
+    def rank_text(self, budget: float) -> str:
+        """'2', or '=2' when tied; '' when not ranked."""
+        r = self.rank.get(budget)
+        if r is None:
+            return ""
+        return f"={r}" if self.tied.get(budget) else str(r)
 
 
 def geometric_mean(values: list[float]) -> float:
@@ -149,36 +190,199 @@ def geometric_mean(values: list[float]) -> float:
     return float(math.exp(sum(math.log(v) for v in values) / len(values))) if values else math.nan
 
 
-def leaderboard(views: dict[str, dict[str, list[Setting]]], budgets: tuple[float, ...]) -> list[Standing]:
+def _geomean_with_zeros(values: list[float]) -> float:
+    """The geometric mean of non-negative values, 0 if one is 0 (a debiased error below what the
+    reference resolves), NaN for none."""
+    if not values:
+        return math.nan
+    if any(v <= 0 for v in values):
+        return 0.0
+    return geometric_mean(values)
+
+
+def bootstrap_logs(picks: list[Setting], view_draws: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Per resample, the log of the geometric mean over views of each view's mean error over seeds:
+    the views resampled with replacement (``view_draws``: resamples x views, indices into ``picks``,
+    the same draws for every method of a budget, so that two methods are compared on the same views)
+    and, within each drawn view, the chosen setting's seeds (Efron and Tibshirani 1993, "An
+    Introduction to the Bootstrap")."""
+    n_resamples = view_draws.shape[0]
+    per_view = np.empty((len(picks), n_resamples))
+    for v, s in enumerate(picks):
+        errors = np.asarray(s.seed_errors or (s.error,), float)
+        if len(errors) == 1:
+            per_view[v] = errors[0]
+        else:
+            per_view[v] = errors[rng.integers(0, len(errors), size=(n_resamples, len(errors)))].mean(axis=1)
+    with np.errstate(divide="ignore"):
+        logs = np.log(np.maximum(per_view, 0.0))
+    return logs[view_draws, np.arange(n_resamples)[:, None]].mean(axis=1)  # resample r: its drawn views at r
+
+
+def _quantiles(values: np.ndarray, level: float = BOOTSTRAP_LEVEL) -> tuple[float, float]:
+    """The percentile interval (Efron and Tibshirani 1993, ch. 13)."""
+    tail = (1 - level) / 2
+    with np.errstate(invalid="ignore"):
+        low, high = np.quantile(values, [tail, 1 - tail])
+    return float(low), float(high)
+
+
+def better_beyond_doubt(logs_a: np.ndarray, logs_b: np.ndarray) -> bool:
+    """Method a's error is below method b's beyond the bootstrap's doubt: the 95% interval of their
+    ratio (a paired comparison, on the same resampled views) lies wholly below 1. Paired, because
+    the views' own difficulty moves both methods alike: their separate intervals mostly measure
+    how the views differ, and overlap even where one method wins on every view."""
+    with np.errstate(invalid="ignore"):
+        diff = logs_a - logs_b
+    diff = np.where(np.isnan(diff), 0.0, diff)  # both 0 (log -inf) on a resample: no difference
+    return _quantiles(diff)[1] < 0
+
+
+def tied_ranks(logs: dict[str, np.ndarray]) -> dict[str, tuple[int, bool]]:
+    """Ranks with ties from the bootstrap: a method's rank is 1 + the number of methods better than
+    it beyond doubt (:func:`better_beyond_doubt`); methods the bootstrap does not tell apart share
+    ranks, and a rank two methods share is a tie ('=2')."""
+    ranks = {m: 1 + sum(1 for o in logs if o != m and better_beyond_doubt(logs[o], logs[m])) for m in logs}
+    counts: dict[int, int] = {}
+    for r in ranks.values():
+        counts[r] = counts.get(r, 0) + 1
+    return {m: (r, counts[r] > 1) for m, r in ranks.items()}
+
+
+def leaderboard(
+    views: dict[str, dict[str, list[Setting]]],
+    budgets: tuple[float, ...],
+    *,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    reference_views: dict[str, dict[str, list[Setting]]] | None = None,
+) -> list[Standing]:
     """Per method (in order of first appearance): at each budget the geometric mean over views of
-    its best error within the budget, and its rank by that mean among the methods that fit the
-    budget on every view (ties share the better rank; a method that misses a view is not ranked,
-    since a mean over fewer views does not compare); and its mean hypervolume over its views."""
-    n_views = len(views)
+    its best error among the settings that fit the budget (``fits``), its bootstrap interval over
+    views and seeds (:func:`bootstrap_logs`; ``resamples``, ``seed``), and its rank with ties
+    (:func:`tied_ranks`, on the same resamples) among the methods that fit the budget on
+    every view (a method that misses a view is not ranked, since a mean over fewer views does not
+    compare); the views where a setting the budget leaves uncertain would do better; and its mean
+    hypervolume over its views, below each view's reference point from ``reference_views`` (every
+    method of the view, as its equal-time table has them; default ``views``)."""
+    view_keys = list(views)
+    n_views = len(view_keys)
     methods = list(dict.fromkeys(m for by_method in views.values() for m in by_method))
-    refs = {v: reference_point(by_method) for v, by_method in views.items()}
-    rows = []
+    refs = {v: reference_point((reference_views or views).get(v) or by_method) for v, by_method in views.items()}
+    out: dict[str, dict[str, Any]] = {}
     for method in methods:
-        geomean, covered = {}, {}
+        entry: dict[str, Any] = {"geomean": {}, "covered": {}, "uncertain": {}, "picks": {}}
         for b in budgets:
-            errors = []
+            picks, doubtful = [], 0
             for by_method in views.values():
-                best = best_within(by_method.get(method) or [], b)
+                settings = by_method.get(method) or []
+                best = best_within(settings, b)
                 if best is not None:
-                    errors.append(best.error)
-            geomean[b] = geometric_mean(errors)
-            covered[b] = len(errors)
+                    picks.append(best)
+                if better_uncertain(settings, b, best) is not None:
+                    doubtful += 1
+            entry["geomean"][b] = _geomean_with_zeros([s.error for s in picks])
+            entry["covered"][b] = len(picks)
+            entry["uncertain"][b] = doubtful
+            entry["picks"][b] = picks
         volumes = [
             settings_hypervolume(by_method[method], ref)
             for v, by_method in views.items()
             if by_method.get(method) and (ref := refs[v]) is not None
         ]
-        rows.append((method, geomean, covered, float(np.mean(volumes)) if volumes else math.nan, len(volumes)))
-    ranks: dict[str, dict[float, int | None]] = {m: {} for m in methods}
-    for b in budgets:
-        ranked = sorted((g[b], m) for m, g, c, _, _ in rows if c[b] == n_views and math.isfinite(g[b]))
-        for m, _g, _c, _, _ in rows:
-            ranks[m][b] = None
-        for value, m in ranked:
-            ranks[m][b] = 1 + sum(1 for other, _ in ranked if other < value)
-    return [Standing(m, g, c, ranks[m], hv, nv) for m, g, c, hv, nv in rows]
+        entry["hypervolume"] = float(np.mean(volumes)) if volumes else math.nan
+        entry["views"] = len(volumes)
+        entry.update(low={}, high={}, rank={b: None for b in budgets}, tied={b: False for b in budgets})
+        out[method] = entry
+    for i, b in enumerate(budgets):
+        ranked = [m for m in methods if out[m]["covered"][b] == n_views and math.isfinite(out[m]["geomean"][b])]
+        rng = np.random.default_rng([seed, i])
+        draws = rng.integers(0, n_views, size=(resamples, n_views)) if n_views else np.zeros((resamples, 0), int)
+        logs = {}
+        for m in methods:
+            out[m]["low"][b] = out[m]["high"][b] = math.nan
+            if m in ranked:
+                logs[m] = bootstrap_logs(out[m]["picks"][b], draws, rng)
+                low, high = _quantiles(logs[m])
+                out[m]["low"][b], out[m]["high"][b] = math.exp(low), math.exp(high)
+        for m, (r, tie) in tied_ranks(logs).items():
+            out[m]["rank"][b], out[m]["tied"][b] = r, tie
+    return [
+        Standing(
+            m,
+            e["geomean"],
+            e["covered"],
+            e["rank"],
+            e["hypervolume"],
+            e["views"],
+            e["low"],
+            e["high"],
+            e["tied"],
+            e["uncertain"],
+            e["picks"],
+        )
+        for m, e in out.items()
+    ]
+
+
+# ---------------------------------------------------------------------------------------------------
+# The fetch axis: texture fetches per pixel in place of time (docs/reports.md, "Cost axes")
+# ---------------------------------------------------------------------------------------------------
+
+FETCH_COLUMN = "fetches_px_mean"  # counted by the shader (docs/timing.md, "Counted cost")
+FETCH_DISAGREE_RATIO = 1.1  # fetch counts that differ by less than 10% are not read as an order
+
+
+def fetch_settings(by_method: dict[str, list[Setting]]) -> dict[str, list[Setting]]:
+    """Each setting with its cost the fetches per pixel instead of the time (the seeds' mean; a count
+    has no interval, so low = high = the value); settings without a count (Mitsuba rows, runs stored
+    before the count) are left out, and so are methods left with none."""
+    import dataclasses
+
+    out: dict[str, list[Setting]] = {}
+    for method, settings in by_method.items():
+        moved = []
+        for s in settings:
+            f = s.mean(FETCH_COLUMN)
+            if math.isfinite(f) and f > 0:
+                moved.append(dataclasses.replace(s, time_ms=f, time_low=f, time_high=f))
+        if moved:
+            out[method] = moved
+    return out
+
+
+def fetch_budgets(views: dict[str, dict[str, list[Setting]]]) -> tuple[float, ...]:
+    """Fetch budgets for the leaderboard on the fetch axis: the powers of two from the cheapest
+    setting's count up to the first at or above the dearest one's, at most 8 (the largest kept),
+    so each budget holds the settings that read at most that many texels per pixel."""
+    counts = [s.time_ms for by_method in views.values() for settings in by_method.values() for s in settings]
+    if not counts:
+        return ()
+    low, high = math.floor(math.log2(min(counts))), math.ceil(math.log2(max(counts)))
+    return tuple(float(2**k) for k in range(max(low, high - 7), high + 1))
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """Two settings of different methods on one view that time and fetches order oppositely."""
+
+    view: str
+    faster: Setting  # beyond its time interval faster than ``slower``...
+    slower: Setting  # ...which reads at least FETCH_DISAGREE_RATIO x fewer texels per pixel
+
+
+def order_disagreements(views: dict[str, dict[str, list[Setting]]]) -> list[Disagreement]:
+    """The pairs of settings (of different methods, on the same view) whose order by time and by
+    fetches per pixel is opposite: one's whole time interval below the other's, while it reads at
+    least FETCH_DISAGREE_RATIO x more texels per pixel. Largest disagreement first (the product of
+    the time ratio and the fetch ratio)."""
+    found: list[tuple[float, Disagreement]] = []
+    for view, by_method in views.items():
+        every = [(m, s, s.mean(FETCH_COLUMN)) for m, settings in by_method.items() for s in settings]
+        every = [(m, s, f) for m, s, f in every if math.isfinite(f) and f > 0 and s.time_ms > 0]
+        for ma, a, fa in every:
+            for mb, b, fb in every:
+                if ma != mb and a.time_high < b.time_low and fa >= FETCH_DISAGREE_RATIO * fb:
+                    found.append((math.log(b.time_ms / a.time_ms) + math.log(fa / fb), Disagreement(view, a, b)))
+    found.sort(key=lambda x: -x[0])
+    return [d for _, d in found]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import base64
 import io
+import itertools
 import math
 from dataclasses import dataclass, field
 from xml.sax.saxutils import escape, quoteattr
@@ -51,6 +52,23 @@ def text_width(text: str) -> float:
     return text_size(text)[0]
 
 
+def wrap_px(text: str, width: float, size: int = FONT_PX) -> list[str]:
+    """``text`` in lines of at most ``width`` pixels in the figures' font, broken at spaces (a word
+    wider than that stands alone on its line); "\\n" breaks a line too."""
+    lines: list[str] = []
+    for part in text.split("\n"):
+        line = ""
+        for word in part.split(" "):
+            trial = f"{line} {word}" if line else word
+            if line and text_size(trial, size)[0] > width:
+                lines.append(line)
+                line = word
+            else:
+                line = trial
+        lines.append(line)
+    return lines
+
+
 def _n(v: float) -> str:
     return f"{v:.2f}".rstrip("0").rstrip(".")
 
@@ -79,11 +97,21 @@ def lines_svg(x: float, y: float, lines: list[str], anchor: str = "middle") -> s
     return "".join(text_svg(x, y + FONT_PX + i * LINE_PX, line, anchor) for i, line in enumerate(lines))
 
 
-def png_data_uri(pixels: np.ndarray) -> str:
+def png_data_uri(pixels) -> str:
+    """An RGB array (H x W x 3 uint8) or an aobench.report.raster.Indexed image as a PNG data: URI
+    (the indexed one as a palette PNG)."""
     from PIL import Image
 
+    from aobench.report.raster import Indexed
+
     buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(pixels, dtype=np.uint8)).save(buf, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+    if isinstance(pixels, Indexed):
+        h, w = pixels.shape
+        image = Image.frombytes("P", (w, h), np.ascontiguousarray(pixels.indices, dtype=np.uint8).tobytes())
+        image.putpalette(np.ascontiguousarray(pixels.palette, dtype=np.uint8).tobytes())
+    else:
+        image = Image.fromarray(np.ascontiguousarray(pixels, dtype=np.uint8))
+    image.save(buf, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -121,10 +149,16 @@ def tick_text(v: float) -> str:
     return f"{v:.6g}"
 
 
+# A scale that may be logarithmic turns so when its positive values span at least this ratio: a
+# decade or more of time or error reads only on a log axis (docs/reports.md, "Figures").
+DECADE = 10.0
+
+
 @dataclass
 class Scale:
     log: bool = False
     base: float = 10
+    auto: bool = False  # log when every value is > 0 and they span DECADE or more (fit decides)
     lo: float = 0.0
     hi: float = 1.0
     ticks: list[float] = field(default_factory=list)
@@ -135,6 +169,9 @@ class Scale:
 
     def fit(self, values: np.ndarray, pad: float = 0.05, include: tuple[float, ...] = ()) -> None:
         v = np.asarray([*np.ravel(values), *include], dtype=np.float64)
+        if self.auto and self.labels is None:
+            finite = v[np.isfinite(v)]
+            self.log = bool(len(finite)) and bool(finite.min() > 0) and bool(finite.max() / finite.min() >= DECADE)
         v = v[np.isfinite(v) & ((v > 0) if self.log else True)]
         if self.labels is not None:
             self.lo, self.hi, self.ticks = -0.6, len(self.labels) - 0.4, list(range(len(self.labels)))
@@ -182,12 +219,17 @@ class Axes:
         self.xlabel = self.ylabel = ""
         self.rotate_xticks = False
         self.legend_entries: list[LegendEntry] = []
+        self.thinned = 0  # notes left out by svg() where they had no free place
 
     def set_xscale(self, log: bool, base: float = 10) -> None:
         self.x.log, self.x.base = log, base
 
     def set_yscale(self, log: bool, base: float = 10) -> None:
         self.y.log, self.y.base = log, base
+
+    def auto_log(self, x: bool = True, y: bool = True) -> None:
+        """Log axes where the data span a decade or more (Scale.auto), decided when the plot is drawn."""
+        self.x.auto, self.y.auto = x, y
 
     def categories(self, labels: list[str]) -> None:
         self.x.labels = list(labels)
@@ -275,14 +317,19 @@ class Axes:
         ticks_y = [(float(self.py(t)), s) for t, s in zip(self.y.ticks, self.y.tick_labels(), strict=True)]
         ticks_x = [(p, s) for p, s in ticks_x if bx - 0.5 <= p <= bx + bw + 0.5]
         ticks_y = [(p, s) for p, s in ticks_y if by - 0.5 <= p <= by + bh + 0.5]
+        if self.x.labels is None and not self.rotate_xticks:
+            ticks_x = thin_ticks(ticks_x, self.x, lambda s: text_width(s) + 8)
+        ticks_y = thin_ticks(ticks_y, self.y, lambda s: FONT_PX + 4.0)
         grid = "".join(f"M{_n(p)} {_n(by)}V{_n(by + bh)}" for p, _ in ticks_x if self.x.labels is None)
         grid += "".join(f"M{_n(bx)} {_n(p)}H{_n(bx + bw)}" for p, _ in ticks_y)
         if grid:
             out.append(f'<path d="{grid}" stroke="{GRID}" stroke-width="1" fill="none"/>')
         out.append(f'<g clip-path="url(#{clip_id})">')
         for kind, x, y, kw in self.items:
-            out.append(self._item_svg(kind, x, y, kw))
+            if kind != "note":
+                out.append(self._item_svg(kind, x, y, kw))
         out.append("</g>")
+        out += self._notes_svg()
         out.append(f'<rect x="{_n(bx)}" y="{_n(by)}" width="{_n(bw)}" height="{_n(bh)}" fill="none" stroke="{AXIS}" stroke-width="1"/>')
         tick = "".join(f"M{_n(p)} {_n(by + bh)}v4" for p, _ in ticks_x) + "".join(f"M{_n(bx)} {_n(p)}h-4" for p, _ in ticks_y)
         out.append(f'<path d="{tick}" stroke="{AXIS}" stroke-width="1" fill="none"/>')
@@ -300,6 +347,32 @@ class Axes:
             left = max((text_width(s) for _, s in ticks_y), default=0) + 14
             out.append(text_svg(bx - left, by + bh / 2, self.ylabel, "middle", rotate=-90))
         return "".join(out)
+
+    def _notes_svg(self) -> list[str]:
+        """The notes, each beside its point where its box overlaps no other note and no point and
+        stays inside the panel; a note with no such place is left out (``self.thinned`` counts them),
+        so no label is drawn over another or cut at the edge."""
+        notes = [(float(self.px(x)[0]), float(self.py(y)[0]), kw["text"]) for kind, x, y, kw in self.items
+                 if kind == "note" and self._ok(x, y).all()]  # fmt: skip
+        points = []
+        for kind, x, y, kw in self.items:
+            if kind in ("scatter", "line") and (kind == "scatter" or kw.get("marker")):
+                ok = self._ok(x, y)
+                r = kw.get("radius", 3.5) + 1
+                points += [(a - r, b - r, a + r, b + r) for a, b in zip(self.px(x[ok]), self.py(y[ok]), strict=True)]
+        self.thinned, out = 0, []
+        placed = place_labels(notes, self.box, points)
+        for (_x, _y, text), where in zip(notes, placed, strict=True):
+            if where is None:
+                self.thinned += 1
+                continue
+            out.append(text_svg(where[0], where[3] - 2, text, size=NOTE_PX))
+        return out
+
+    def ylabel_room(self) -> float:
+        """The margin left of the panel its y tick labels and y label need (fits the scales)."""
+        self._fit()
+        return max((text_width(t) for t in self.y.tick_labels()), default=0) + 14 + FONT_PX + 4
 
     def xtick_depth(self) -> float:
         """How far below the panel the x tick labels reach."""
@@ -357,6 +430,74 @@ class Axes:
         return "".join(out)
 
 
+def thin_ticks(ticks: list[tuple[float, str]], scale: Scale, size) -> list[tuple[float, str]]:
+    """Tick (position, label) pairs thinned until no two labels overlap (``size``: the room a label
+    takes along the axis, centred on its tick): on a log axis the powers of the base first, then
+    every other tick, as often as needed (never fewer than two)."""
+
+    def crowded(ts) -> bool:
+        ts = sorted(ts)
+        return any(abs(b[0] - a[0]) < (size(a[1]) + size(b[1])) / 2 for a, b in itertools.pairwise(ts))
+
+    if not crowded(ticks):
+        return ticks
+    if scale.log and scale.labels is None:
+        powers = [(p, s) for (p, s), t in zip(ticks, _tick_values(scale, ticks), strict=True)
+                  if t > 0 and abs(math.log(t, scale.base) - round(math.log(t, scale.base))) < 1e-9]  # fmt: skip
+        if len(powers) >= 2:
+            ticks = powers
+    while crowded(ticks) and len(ticks) > 2:
+        ticks = ticks[::2]
+    return ticks
+
+
+def _tick_values(scale: Scale, ticks: list[tuple[float, str]]) -> list[float]:
+    """The values of ticks whose labels are tick_text's (numbers)."""
+    out = []
+    for _p, s in ticks:
+        try:
+            out.append(float(s))
+        except ValueError:
+            out.append(math.nan)
+    return out
+
+
+def place_labels(
+    notes: list[tuple[float, float, str]], panel: tuple[float, float, float, float], obstacles: list[tuple]
+) -> list[tuple[float, float, float, float] | None]:
+    """Boxes (x0, y0, x1, y1) for the labels ``notes`` (x, y, text in pixels), each at the first of
+    eight places around its point (right above, right below, left above, left below, right, left,
+    above, below) whose box lies inside ``panel`` (x, y, width, height) and overlaps neither an
+    obstacle box (the markers) nor a label placed before it; None where there is none. Greedy, in
+    the order given: Imhof's rule of thumb for point labels (upper right first), without search."""
+    bx, by, bw, bh = panel
+    gap, height = 4.0, NOTE_PX + 2.0
+    placed: list[tuple[float, float, float, float]] = []
+    out: list[tuple[float, float, float, float] | None] = []
+
+    def free(box, others) -> bool:
+        x0, y0, x1, y1 = box
+        if x0 < bx + 1 or y0 < by + 1 or x1 > bx + bw - 1 or y1 > by + bh - 1:
+            return False
+        return not any(x0 < c and a < x1 and y0 < d and b < y1 for a, b, c, d in [*placed, *others])
+
+    for x, y, text in notes:
+        w = text_size(text, NOTE_PX)[0] + 2.0
+        candidates = [
+            (x + gap, y - gap - height), (x + gap, y + gap), (x - gap - w, y - gap - height), (x - gap - w, y + gap),
+            (x + 2 * gap, y - height / 2), (x - 2 * gap - w, y - height / 2), (x - w / 2, y - 2 * gap - height),
+            (x - w / 2, y + 2 * gap),
+        ]  # fmt: skip
+        others = [o for o in obstacles if not (o[0] <= x <= o[2] and o[1] <= y <= o[3])]  # not its own marker
+        chosen = next(
+            ((cx, cy, cx + w, cy + height) for cx, cy in candidates if free((cx, cy, cx + w, cy + height), others)), None
+        )
+        if chosen is not None:
+            placed.append(chosen)
+        out.append(chosen)
+    return out
+
+
 BAR_PX = 14
 
 
@@ -382,16 +523,20 @@ SAMPLE_PX = 26  # a legend entry's sample (line and marker) before its text
 
 
 def legend_size(entries: list[LegendEntry]) -> tuple[float, float]:
-    width = max((text_width(e.label) for e in entries), default=0) + SAMPLE_PX + 18
-    return width, len(entries) * LINE_PX + 10
+    """(width, height) of a legend; a label may hold several lines ("\\n")."""
+    width = max((text_width(line) for e in entries for line in e.label.split("\n")), default=0) + SAMPLE_PX + 18
+    return width, sum(len(e.label.split("\n")) for e in entries) * LINE_PX + 10
 
 
 def legend_svg(x: float, y: float, entries: list[LegendEntry]) -> str:
     """A framed legend, its top-left corner at (x, y)."""
     w, h = legend_size(entries)
     out = [f'<rect x="{_n(x)}" y="{_n(y)}" width="{_n(w)}" height="{_n(h)}" fill="white" fill-opacity="0.9" stroke="#cccccc"/>']
-    for i, e in enumerate(entries):
-        cy = y + 5 + LINE_PX * (i + 0.5)
+    row = 0
+    for e in entries:
+        lines = e.label.split("\n")
+        cy = y + 5 + LINE_PX * (row + 0.5)
+        row += len(lines)
         sx = x + 6
         if e.patch:
             out.append(f'<rect x="{_n(sx + 6)}" y="{_n(cy - 5)}" width="14" height="10" fill="{e.colour}"/>')
@@ -399,7 +544,8 @@ def legend_svg(x: float, y: float, entries: list[LegendEntry]) -> str:
             out.append(f'<path d="M{_n(sx)} {_n(cy)}h{SAMPLE_PX - 4}" stroke="{e.colour}" stroke-width="1.4"{_dash(e.dash)}/>')
         if e.marker:
             out.append(marker_svg(e.marker, sx + (SAMPLE_PX - 4) / 2, cy, 3.5, e.colour, e.face))
-        out.append(text_svg(sx + SAMPLE_PX + 4, cy + FONT_PX * 0.35, e.label))
+        for k, line in enumerate(lines):
+            out.append(text_svg(sx + SAMPLE_PX + 4, cy + FONT_PX * 0.35 + k * LINE_PX, line))
     return "".join(out)
 
 
@@ -451,12 +597,43 @@ class Figure:
         if entries:
             self.extra.append(legend_svg(x, y, entries))
 
-    def image(self, pixels: np.ndarray, x: float, y: float, width: float, height: float) -> None:
-        """An RGB image stretched to the box, pixels kept square and sharp (nearest neighbour)."""
+    def image(self, pixels, x: float, y: float, width: float, height: float, uri: str | None = None) -> None:
+        """An RGB (or raster.Indexed) image stretched to the box, pixels kept square and sharp
+        (nearest neighbour); ``uri``: its PNG data: URI, made already (png_data_uri)."""
         self.extra.append(
             f'<image x="{_n(x)}" y="{_n(y)}" width="{_n(width)}" height="{_n(height)}" preserveAspectRatio="none" '
-            f'image-rendering="optimizeSpeed" xlink:href={quoteattr(png_data_uri(pixels))}/>'
+            f'image-rendering="optimizeSpeed" xlink:href={quoteattr(uri or png_data_uri(pixels))}/>'
         )
+
+    def colour_bar_across(self, x: float, y: float, width: float, lut: np.ndarray, vmin: float, vmax: float,
+                          extend: str = "neither") -> float:  # fmt: skip
+        """A horizontal colour bar BAR_PX high across ``width`` (vmin at the left), three ticks
+        with their values under it, triangles at the ends that ``extend`` ("both", "max"); the height
+        it takes. Marked class="colourbar" with its box, so a test finds every bar."""
+        tip = BAR_PX if extend != "neither" else 0
+        left, right = x + (tip if extend == "both" else 0), x + width - tip
+        ramp = np.ascontiguousarray(lut[None, :, :].repeat(2, axis=0))
+        out = [f'<g class="colourbar" data-box="{_n(x)} {_n(y)} {_n(width)} {BAR_PX}">']
+        out.append(
+            f'<image x="{_n(left)}" y="{_n(y)}" width="{_n(right - left)}" height="{BAR_PX}" preserveAspectRatio="none" '
+            f'xlink:href={quoteattr(png_data_uri(ramp))}/>'
+        )
+        if extend in ("both", "max"):
+            out.append(f'<polygon points="{_points([(right, y), (right, y + BAR_PX), (x + width, y + BAR_PX / 2)])}" fill="{_hex(lut[-1])}"/>')
+        if extend == "both":
+            out.append(f'<polygon points="{_points([(left, y), (left, y + BAR_PX), (x, y + BAR_PX / 2)])}" fill="{_hex(lut[0])}"/>')
+        out.append(f'<rect x="{_n(left)}" y="{_n(y)}" width="{_n(right - left)}" height="{BAR_PX}" fill="none" stroke="{AXIS}" stroke-width="1"/>')
+        ticks = [(0.0, "start"), (0.5, "middle"), (1.0, "end")]
+        texts = [f"{vmin + (vmax - vmin) * frac:.3g}" for frac, _ in ticks]
+        if sum(text_width(t) for t in texts) + 16 > right - left:
+            ticks, texts = [ticks[0], ticks[2]], [texts[0], texts[2]]  # a narrow bar: its ends only, never overlapping
+        for (frac, anchor), tick in zip(ticks, texts, strict=True):
+            tx = left + frac * (right - left)
+            out.append(f'<path d="M{_n(tx)} {_n(y + BAR_PX)}v4" stroke="{AXIS}"/>')
+            out.append(text_svg(tx, y + BAR_PX + 4 + FONT_PX, tick, anchor))
+        out.append("</g>")
+        self.extra.append("".join(out))
+        return BAR_PX + 6 + FONT_PX
 
     def box(self, x: float, y: float, width: float, height: float, fill: str) -> None:
         self.extra.append(f'<rect x="{_n(x)}" y="{_n(y)}" width="{_n(width)}" height="{_n(height)}" fill="{fill}"/>')
@@ -473,6 +650,7 @@ class Figure:
         tip = BAR_PX if extend != "neither" else 0
         top, bottom = y + tip, y + height - (tip if extend == "both" else 0)
         ramp = np.ascontiguousarray(lut[::-1][:, None, :].repeat(2, axis=1))
+        self.extra.append(f'<g class="colourbar" data-box="{_n(x)} {_n(y)} {_n(colour_bar_width(vmin, vmax, label))} {_n(height)}"></g>')
         self.extra.append(
             f'<image x="{_n(x)}" y="{_n(top)}" width="{BAR_PX}" height="{_n(bottom - top)}" preserveAspectRatio="none" '
             f'xlink:href={quoteattr(png_data_uri(ramp))}/>'

@@ -1,5 +1,5 @@
 """The ``report`` verb: ``aobench report RUN_DIR [RUN_DIR_B] [--allow-mixed-devices] [--out DIR]
-[--formats png,svg,pdf] [--error-scale shared|per-view]``.
+[--formats png,svg,pdf] [--error-scale shared|per-view] [--cost time|fetches] [--mix-gpu-cpu] [--paper]``.
 
 This module imports nothing heavy at import time (``aobench`` builds its parser from it on every
 call, ``--help`` included): the report's modules, pandas and Pillow load when the verb runs.
@@ -50,6 +50,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default="shared",
         help="the image grids' error colour bars: one scale shared by every view (default) or each view's own",
     )
+    p.add_argument(
+        "--cost",
+        choices=("time", "fetches"),
+        default="time",
+        help="the cost axis of the leaderboard and the equal-cost tables: the measured time (default) or the "
+        'texture fetches per pixel the shaders counted (docs/reports.md, "Cost axes")',
+    )
+    p.add_argument(
+        "--mix-gpu-cpu",
+        action="store_true",
+        help="rank GL rows timed on a GPU and on a CPU rasterizer (llvmpipe) in one leaderboard (refused otherwise)",
+    )
+    p.add_argument(
+        "--paper",
+        action="store_true",
+        help="also every figure as PDF and SVG sized for one and two columns, with the LaTeX tables and a "
+        "figures.tex beside them, in report/paper/ (docs/reports.md, \"Figures for a paper\")",
+    )
     p.set_defaults(func=cmd_report)
     return p
 
@@ -91,9 +109,17 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.run_dir_b is None:
         if args.allow_mixed_devices:
             raise UserError("--allow-mixed-devices needs two run folders to compare")
+    elif args.paper:
+        raise UserError("--paper: figures for a paper are written from one run folder's report, not a comparison")
+    elif args.cost != "time" or args.mix_gpu_cpu:
+        raise UserError("--cost and --mix-gpu-cpu shape one run folder's report, not a comparison")
+    if args.run_dir_b is None:
         from aobench.report.run_report import write_report
 
-        files = write_report(args.run_dir, args.out, formats=formats, error_scale=args.error_scale, progress=terminal_progress())
+        files = write_report(
+            args.run_dir, args.out, formats=formats, error_scale=args.error_scale, progress=terminal_progress(),
+            paper=args.paper, cost=args.cost, mix_gpu_cpu=args.mix_gpu_cpu,
+        )  # fmt: skip
     else:
         from aobench.report.compare import write_comparison
 
@@ -117,6 +143,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         f"wrote {files.markdown} and {files.html.name} ({len(files.figures)} figures as {', '.join(kinds) or 'none'}; "
         f"{len(files.tables) // 2} tables as CSV and LaTeX) under {files.out}"
     )
+    if files.paper_files:
+        print(f"for a paper: {len(files.paper_files)} files (figures.tex, each figure's PDF and SVG at 1 and 2 columns, "
+              f"the tables' LaTeX) under {files.paper_dir}")  # fmt: skip
     return 0
 
 

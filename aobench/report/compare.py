@@ -6,12 +6,21 @@ timings across devices without saying so): such a comparison is refused unless a
 device, the runs are called "the same machine" only when their calibration kernels (docs/timing.md,
 "Timing") ran at the same speed; otherwise the report says by how much they differ. A time that a
 run reused from the cache is marked "(cached)": it was measured by an earlier run.
+
+Each setting's change is judged (docs/reports.md, "Comparing two runs"): a time change is significant
+only when a two-sided Mann-Whitney U test over the two runs' timed repeats (``times_ms``; B's divided by
+the runs' calibration ratio, so a machine that ran slower is not read as a slower method) gives p below
+TIME_ALPHA and the calibrated ratio of the medians lies beyond TIME_FACTOR, the two tests asv's compare
+makes (asv/statistics.py is_different; asv compare --factor); an error change is significant when it
+exceeds the two references' noise (the rows' noise_floor, combined in quadrature). Everything else says
+"no significant change".
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -163,8 +172,10 @@ def comparison_blocks(a: RunFolder, b: RunFolder, diffs: list[str], files: Files
         mixed = flags.renderer_warning(_concat(va, vb)[lambda t: t["status"].eq("ok")])
         if mixed:
             blocks.append(doc.Warning_(mixed))
-        blocks.append(files.table(best_table(view, va, vb, metric, device_text)))
-        blocks.append(files.table(side_by_side(view, va, vb, metric, device_text)))
+        blocks.append(files.table(best_table(view, va, vb, metric, device_text, drift.ratio)))
+        every = side_by_side(view, va, vb, metric, device_text, drift.ratio)
+        blocks.append(doc.Text(change_summary([row["change"] for row in every.raw], metric)))
+        blocks.append(files.table(every))
         fig = time_error_figure(
             va,
             metric,
@@ -180,11 +191,180 @@ def comparison_blocks(a: RunFolder, b: RunFolder, diffs: list[str], files: Files
     return blocks
 
 
+# ---------------------------------------------------------------- significance (module docstring)
+
+# Two-sided p below which a time change counts. asv's is_different uses 0.002 over its larger samples; with
+# the 5 repeats a run times by default the smallest two-sided exact p is 2 / C(10, 5) = 0.0079, so 0.01 asks
+# for the two runs' repeats to be wholly apart at 5 x 5, and keeps a report of ~200 settings to about two
+# false alarms.
+TIME_ALPHA = 0.01
+TIME_FACTOR = 1.1  # asv compare's default --factor: a smaller calibrated change is none worth naming
+# the metrics in the reference's units, which its noise floor (RMS of its per-pixel standard error) bounds
+NOISE_METRICS = frozenset(
+    {"rmse", "mae", "rmse_native", "mae_native", "rmse_calibrated", "edges_rmse", "far_rmse", "border_rmse"}
+)
+NO_CHANGE = "no significant change"
+
+
+def mann_whitney_p(a, b) -> float:
+    """The two-sided p of the Mann-Whitney U test of samples ``a`` and ``b`` (Mann and Whitney, Ann. Math.
+    Statist. 18, 1947): scipy's, exact for small samples without ties, else the normal approximation with
+    the tie correction."""
+    from scipy.stats import mannwhitneyu
+
+    return float(mannwhitneyu(a, b, alternative="two-sided", method="auto").pvalue)
+
+
+def smallest_p(n_a: int, n_b: int) -> float:
+    """The smallest two-sided p the U test can give samples of ``n_a`` and ``n_b`` (wholly apart):
+    2 / C(n_a + n_b, n_a); a threshold below it can never be met."""
+    return min(1.0, 2.0 / math.comb(n_a + n_b, n_a)) if n_a and n_b else 1.0
+
+
+def _times(value) -> list[float]:
+    """A row's ``times_ms`` (a list, an array, or missing) as its finite positive repeats."""
+    if value is None or isinstance(value, float | str):
+        return []
+    try:
+        return [float(t) for t in value if math.isfinite(float(t)) and float(t) > 0]
+    except TypeError:
+        return []
+
+
+@dataclass(frozen=True)
+class TimeChange:
+    """B's time against A's for one setting: the ratio of the medians, raw and divided by the runs'
+    calibration ratio, the U test's p, the repeats on each side and the verdict."""
+
+    ratio: float
+    calibrated: float
+    p: float
+    n_a: int
+    n_b: int
+    verdict: str  # "faster", "slower", NO_CHANGE, "too few repeats", "same measurement", "no times"
+
+    @property
+    def significant(self) -> bool:
+        return self.verdict in ("faster", "slower")
+
+    def text(self) -> str:
+        if self.significant:
+            return f"{self.verdict} x{self.calibrated:.3g} (p = {self.p:.2g})"
+        if self.verdict == "too few repeats":
+            return f"time not testable ({self.n_a} and {self.n_b} repeats)"
+        return ""
+
+
+def time_change(times_a, times_b, calibration_ratio: float = math.nan) -> TimeChange:
+    """Whether B's repeats differ from A's (module docstring). ``calibration_ratio``: B's calibration
+    kernel time over A's (report/flags.py calibration_drift), which B's times are divided by; NaN: not
+    known, the times compared as they are. The very same repeats (a time both runs read from one cache
+    entry) are one measurement, never a change."""
+    a, b = _times(times_a), _times(times_b)
+    if not a or not b:
+        return TimeChange(math.nan, math.nan, math.nan, len(a), len(b), "no times")
+    scale = calibration_ratio if math.isfinite(calibration_ratio) and calibration_ratio > 0 else 1.0
+    ratio = float(np.median(b) / np.median(a))
+    calibrated = ratio / scale
+    if sorted(a) == sorted(b):
+        return TimeChange(ratio, 1.0, 1.0, len(a), len(b), "same measurement")
+    if smallest_p(len(a), len(b)) >= TIME_ALPHA:
+        return TimeChange(ratio, calibrated, math.nan, len(a), len(b), "too few repeats")
+    p = mann_whitney_p(a, [t / scale for t in b])
+    if p < TIME_ALPHA and not (1 / TIME_FACTOR <= calibrated <= TIME_FACTOR):
+        return TimeChange(ratio, calibrated, p, len(a), len(b), "slower" if calibrated > 1 else "faster")
+    return TimeChange(ratio, calibrated, p, len(a), len(b), NO_CHANGE)
+
+
+@dataclass(frozen=True)
+class ErrorChange:
+    """B's error less A's for one setting, against the two references' noise."""
+
+    change: float
+    noise: float  # hypot of the two rows' noise floors; NaN when unknown or the metric is in other units
+    verdict: str  # "better", "worse", NO_CHANGE, "not tested"
+
+    @property
+    def significant(self) -> bool:
+        return self.verdict in ("better", "worse")
+
+    def text(self, metric: str) -> str:
+        return f"{metric} {self.verdict} ({signed(self.change)}, noise {format_value(self.noise)})"
+
+
+def error_change(metric: str, error_a: float, error_b: float, floor_a: float, floor_b: float) -> ErrorChange:
+    """An error change beyond the references' noise: |B - A| above hypot(noise_floor A, noise_floor B),
+    the RMS standard error of the two references together (docs/metrics.md, "Metrics": an RMSE below a
+    reference's noise floor cannot be resolved). Only the metrics in the reference's units are tested."""
+    change = error_b - error_a
+    noise = math.hypot(floor_a, floor_b)
+    if metric not in NOISE_METRICS or not (math.isfinite(change) and math.isfinite(noise)):
+        return ErrorChange(change, math.nan, "not tested")
+    if abs(change) > noise:
+        return ErrorChange(change, noise, "worse" if change > 0 else "better")
+    return ErrorChange(change, noise, NO_CHANGE)
+
+
+def verdict(time: TimeChange, error: ErrorChange, metric: str) -> str:
+    """One cell: each significant change, else "no significant change" (with what could not be tested)."""
+    parts = [t for t in (time.text() if time.significant else "", error.text(metric) if error.significant else "") if t]
+    if parts:
+        return "; ".join(parts)
+    untested = [t for t in (time.text(), f"{metric} not tested" if error.verdict == "not tested" else "") if t]
+    return NO_CHANGE + (f" ({', '.join(untested)})" if untested else "")
+
+
+def change_summary(changes: list[str], metric: str) -> str:
+    """One sentence over a view's settings: how many B made faster, slower, better or worse, how many
+    show no significant change (the ``change`` column of compare_runs)."""
+    judged = [c for c in changes if c and c != "-"]
+    counts = {
+        word: sum(1 for c in judged if c.startswith(word) or f"; {word}" in c or f"{metric} {word}" in c)
+        for word in ("faster", "slower", "better", "worse")
+    }
+    same = sum(1 for c in judged if c.startswith(NO_CHANGE))
+    found = [f"{n} {word if word in ('faster', 'slower') else metric + ' ' + word}" for word, n in counts.items() if n]
+    head = f"Of the {len(judged)} settings both runs scored: "
+    return head + (", ".join(found) + f"; {same} with no significant change." if found else f"{NO_CHANGE} in any.")
+
+
+def _floor(rows) -> float:
+    """The rows' noise floor (their reference's): the median over the rows that have one."""
+    if rows is None or "noise_floor" not in rows:
+        return math.nan
+    floors = rows["noise_floor"].to_numpy(float)
+    floors = floors[np.isfinite(floors)]
+    return float(np.median(floors)) if len(floors) else math.nan
+
+
+def _pooled(rows) -> list[float]:
+    """Every timed repeat of a setting's rows (its seeds' together)."""
+    if rows is None or "times_ms" not in rows:
+        return []
+    return [t for value in rows["times_ms"] for t in _times(value)]
+
+
 def _timing(row) -> str:
     return f"{row.get('renderer')}; {row.get('clock')}"
 
 
-def best_table(view: View, va, vb, metric: str, device_text: str) -> Table:
+def _significance_note(metric: str, calibration_ratio: float) -> str:
+    scaled = (
+        f"B's repeats divided by the calibration ratio {calibration_ratio:.3g}"
+        if math.isfinite(calibration_ratio) and calibration_ratio > 0
+        else "the calibration kernels do not compare, so the times as measured"
+    )
+    tested = f"{metric} beyond the two references' noise floors in quadrature" if metric in NOISE_METRICS else (
+        f"{metric} is not in the reference's units, so its change is not tested"
+    )
+    return (
+        f"Change: a time change when a two-sided Mann-Whitney U test over the timed repeats gives p < {TIME_ALPHA:g} "
+        f"({scaled}) and the calibrated ratio is beyond {TIME_FACTOR:g}x; an error change when {tested}; else "
+        f"\"{NO_CHANGE}\" (docs/reports.md, \"Comparing two runs\")."
+    )
+
+
+def best_table(view: View, va, vb, metric: str, device_text: str, calibration_ratio: float = math.nan) -> Table:
     t = Table(
         f"compare_best__{slug(view.key)}",
         f"{view.title}: each method's best setting in A and in B",
@@ -198,14 +378,17 @@ def best_table(view: View, va, vb, metric: str, device_text: str) -> Table:
             Column("time_ms_b", "time B (ms)", True),
             Column(f"{metric}_change", f"{metric} B - A", True),
             Column("time_ratio", "time B / A", True),
+            Column("change", "change"),
+            Column("time_p", "time p", True),
             Column("timing_a", "renderer; clock A"),
             Column("timing_b", "renderer; clock B"),
             Column("cached_a", "cached A"),
             Column("cached_b", "cached B"),
         ],
-        caption=device_text + f". Best: the lowest mean {metric} over seeds. {CACHED_NOTE}",
+        caption=device_text + f". Best: the lowest mean {metric} over seeds; a setting's repeats pooled over its "
+        f"seeds. {_significance_note(metric, calibration_ratio)} {CACHED_NOTE}",
     )
-    t.hidden = {"cached_a", "cached_b"}
+    t.hidden = {"cached_a", "cached_b", "time_p"}
     methods = list(dict.fromkeys(list(va["method"]) + list(vb["method"])))
     for method in methods:
         ba = an.best_setting(an.settings(va[va["method"] == method], metric))
@@ -227,6 +410,11 @@ def best_table(view: View, va, vb, metric: str, device_text: str) -> Table:
                 shown[f"time_ms_{tag}"] = f"{format_value(raw[f'time_ms_{tag}'])} (cached)"
         raw[f"{metric}_change"] = raw[f"{metric}_b"] - raw[f"{metric}_a"]
         raw["time_ratio"] = raw["time_ms_b"] / raw["time_ms_a"] if raw["time_ms_a"] > 0 else math.nan
+        rows_a, rows_b = (ba.rows if ba is not None else None), (bb.rows if bb is not None else None)
+        tc = time_change(_pooled(rows_a), _pooled(rows_b), calibration_ratio)
+        ec = error_change(metric, raw[f"{metric}_a"], raw[f"{metric}_b"], _floor(rows_a), _floor(rows_b))
+        raw["change"] = verdict(tc, ec, metric) if ba is not None and bb is not None else "-"
+        raw["time_p"] = tc.p
         shown[f"{metric}_change"] = signed(raw[f"{metric}_change"])
         t.add(raw, shown)
     return t
@@ -248,13 +436,13 @@ def _concat(x, y):
     return pd.concat([x, y], ignore_index=True)
 
 
-def side_by_side(view: View, va, vb, metric: str, device_text: str) -> Table:
+def side_by_side(view: View, va, vb, metric: str, device_text: str, calibration_ratio: float = math.nan) -> Table:
     """Every setting of either run, matched by method and parameters: errors and times of A and B."""
     import pandas as pd
 
     cols = [
         c
-        for c in ("status", metric, "time_ms_median", "renderer", "clock", "cache_hit")
+        for c in ("status", metric, "time_ms_median", "times_ms", "noise_floor", "renderer", "clock", "cache_hit")
         if c in va.columns and c in vb.columns
     ]
     merged = pd.merge(
@@ -274,6 +462,8 @@ def side_by_side(view: View, va, vb, metric: str, device_text: str) -> Table:
             Column("time_ms_median_b", "time B (ms)", True),
             Column(f"{metric}_change", f"{metric} B - A", True),
             Column("time_ratio", "time B / A", True),
+            Column("change", "change"),
+            Column("time_p", "time p", True),
             Column("renderer_a", "renderer A"),
             Column("clock_a", "clock A"),
             Column("renderer_b", "renderer B"),
@@ -282,15 +472,19 @@ def side_by_side(view: View, va, vb, metric: str, device_text: str) -> Table:
             Column("cache_hit_b", "cached B"),
             Column("params", "params"),
         ],
-        caption=device_text + f"; '-' where a run lacks the setting or did not score it. {CACHED_NOTE}",
+        caption=device_text + f"; '-' where a run lacks the setting or did not score it. "
+        f"{_significance_note(metric, calibration_ratio)} {CACHED_NOTE}",
     )
-    t.hidden = {"params", "renderer_a", "clock_a", "renderer_b", "clock_b", "cache_hit_a", "cache_hit_b"}
+    t.hidden = {"params", "renderer_a", "clock_a", "renderer_b", "clock_b", "cache_hit_a", "cache_hit_b", "time_p"}
     swept_by_method = {
         m: an.swept_params(_concat(va[va["method"] == m], vb[vb["method"] == m])) for m in merged["method"].unique()
     }
     for _, row in merged.iterrows():
         ea, eb = _num(row.get(f"{metric}_a")), _num(row.get(f"{metric}_b"))
         ta, tb = _num(row.get("time_ms_median_a")), _num(row.get("time_ms_median_b"))
+        both = row.get("status_a") == "ok" and row.get("status_b") == "ok"
+        tc = time_change(row.get("times_ms_a"), row.get("times_ms_b"), calibration_ratio)
+        ec = error_change(metric, ea, eb, _num(row.get("noise_floor_a")), _num(row.get("noise_floor_b")))
         raw = {
             "method": row["method"],
             "setting": an.setting_text(json.loads(row["params"]), swept_by_method[row["method"]]),
@@ -302,6 +496,8 @@ def side_by_side(view: View, va, vb, metric: str, device_text: str) -> Table:
             "time_ms_median_b": tb,
             f"{metric}_change": eb - ea,
             "time_ratio": tb / ta if ta > 0 else math.nan,
+            "change": verdict(tc, ec, metric) if both else "-",
+            "time_p": tc.p if both else math.nan,
             "renderer_a": row.get("renderer_a"),
             "clock_a": row.get("clock_a"),
             "renderer_b": row.get("renderer_b"),

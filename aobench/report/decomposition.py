@@ -1,14 +1,18 @@
-"""The error decomposition of a run's report: each screen-space method's error split into what it
-makes of the depth buffer and what no depth buffer holds (docs/metrics.md, "Error decomposition").
+"""The error decomposition of a run's report: each screen-space method's error split into what more
+samples would buy and what no sample count fixes (docs/metrics.md, "The error split"), and apart from
+it the height-field bound (docs/metrics.md, "The height-field bound").
 
-Per view, the height-field reference (images/<view>/heightfield.npz) traces the AO definition
-against the G-buffer's depth, so a row's ``rmse_hf`` (the method against it) is its estimator
-error, and the view's ``repr_rmse`` (the height-field reference against the path-traced one) its
-representation error; ``rmse`` is the total against the path-traced reference. Per method the
-setting with the least mean ``rmse`` over seeds stands for it. One table, and one figure for the
-whole report (an SVG of two rows of small panels): per view the |HF - mesh| image (where the
-depth buffer misses the scene) over paired columns of total and estimator RMSE per method, with the
-view's representation RMSE as a line (the part no method working from this depth buffer can remove).
+The split: a row's ``rmse_sampling`` (the method against its setting's converged limit, the same method
+at converged sample counts), ``rmse_model`` (the limit against the path-traced reference) and
+``mse_cross`` add up to its ``mse``: mse = rmse_sampling^2 + rmse_model^2 + mse_cross. Per method the
+setting with the least mean ``rmse`` over seeds stands for it, its parts averaged over seeds in MSE
+units, so the shares of the MSE add up to 100% for the means too.
+
+The height-field bound is not a part of the split: the height-field reference (images/<view>/
+heightfield.npz) traces the AO definition against the G-buffer's depth with one thickness assumption,
+the best any depth-buffer method making that assumption could reach; a method need not make it, so
+``rmse_hf`` can exceed the total. Its table is apart, and so is the |HF - mesh| image above the split's
+bars in the one figure (an SVG of two rows of small panels).
 """
 
 from __future__ import annotations
@@ -24,25 +28,51 @@ from aobench.report.images import load_reference
 from aobench.report.load import RunFolder, View
 from aobench.report.tables import Column, Table, format_value
 
-COLUMNS = ("rmse", "rmse_hf", "repr_rmse", "repr_pixels", "rmse_repr_in", "rmse_repr_out")
+SPLIT = ("rmse", "mse", "rmse_sampling", "rmse_model", "mse_cross", "limit_converged", "limit_scale", "limit_seeds")
+BOUND = ("rmse_hf", "repr_rmse", "repr_pixels", "rmse_repr_in", "rmse_repr_out")
+COLUMNS = (*SPLIT, *BOUND)
 
 
 def method_picks(run: RunFolder, view: View) -> list[dict]:
-    """Per method with a height-field score on ``view``: its setting of least mean ``rmse`` over
-    seeds, with the mean of each decomposition column over those seeds."""
+    """Per method with a split or a height-field score on ``view``: its setting of least mean ``rmse``
+    over seeds, with the means over those seeds (the split's parts in MSE units: ``rmse_sampling`` and
+    ``rmse_model`` are root mean squares over seeds, so they add up with ``mse_cross`` to the mean
+    ``mse``; ``split`` says whether the setting has one, ``bound`` whether it has a height-field score)."""
     rows = run.view_rows(view)
-    if rows.empty or not set(COLUMNS) <= set(rows.columns):
+    present = [c for c in COLUMNS if c in rows.columns]
+    if rows.empty or "rmse" not in rows.columns or not ({"rmse_sampling", "rmse_hf"} & set(present)):
         return []
-    rows = rows[rows["status"].eq("ok") & np.isfinite(rows["rmse_hf"].astype(float))]
-    rows = rows.assign(setting=rows["params"].map(_without_seed))
+    rows = rows.assign(**{c: np.nan for c in COLUMNS if c not in rows.columns})
+    ok = rows["status"].eq("ok")
+    has_split = np.isfinite(rows["rmse_sampling"].astype(float))
+    has_bound = np.isfinite(rows["rmse_hf"].astype(float))
+    rows = rows[ok & (has_split | has_bound)]
+    rows = rows.assign(
+        setting=rows["params"].map(_without_seed),
+        sampling_mse=rows["rmse_sampling"].astype(float) ** 2,
+        model_mse=rows["rmse_model"].astype(float) ** 2,
+    )
+    numeric = [*COLUMNS, "sampling_mse", "model_mse"]
     picks = []
     for method, m_rows in rows.groupby("method", sort=False):
-        means = m_rows.groupby("setting", sort=False)[list(COLUMNS)].mean(numeric_only=True)
+        means = m_rows.groupby("setting", sort=False)[numeric].agg(lambda c: c.astype(float).mean())
         means = means[np.isfinite(means["rmse"])]
         if means.empty:
             continue
         params = means["rmse"].idxmin()
-        picks.append({"method": method, "params": params, **{c: _number(means.loc[params, c]) for c in COLUMNS}})
+        row = {c: _number(means.loc[params, c]) for c in numeric}
+        row["rmse_sampling"] = math.sqrt(row["sampling_mse"]) if math.isfinite(row["sampling_mse"]) else math.nan
+        row["rmse_model"] = math.sqrt(row["model_mse"]) if math.isfinite(row["model_mse"]) else math.nan
+        mse = row["mse"]
+        for part, value in (
+            ("sampling", row["sampling_mse"]),
+            ("model", row["model_mse"]),
+            ("cross", row["mse_cross"]),
+        ):
+            row[f"share_{part}"] = value / mse if math.isfinite(value) and mse > 0 else math.nan
+        row["split"] = math.isfinite(row["rmse_sampling"])
+        row["bound"] = math.isfinite(row["rmse_hf"])
+        picks.append({"method": method, "params": params, **row})
     return picks
 
 
@@ -80,64 +110,136 @@ def representation_image(run: RunFolder, view: View) -> np.ndarray | None:
     return np.where(both, np.abs(hf["accessibility"].astype(np.float64) - ref["accessibility"]), np.nan)
 
 
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f}%" if math.isfinite(value) else "-"
+
+
+def _limit_text(p: dict) -> str:
+    """How the limit was reached: its scale over the method's declared sample counts and the seeds
+    averaged, and whether the last doubling changed it by less than the reference's noise floor."""
+    if not math.isfinite(p["limit_scale"]):
+        return "-"
+    seeds = f", {int(p['limit_seeds'])} seeds" if math.isfinite(p["limit_seeds"]) and p["limit_seeds"] > 1 else ""
+    verdict = "converged" if p["limit_converged"] == 1 else "range maximum"
+    return f"{int(p['limit_scale'])}x samples{seeds}, {verdict}"
+
+
 def decomposition_blocks(run: RunFolder, files: Files) -> list:
-    """The report's section: a table per method and view, and one figure for every view."""
+    """The report's section: the split's table, the height-field bound's table, and one figure."""
     views = [(v, method_picks(run, v)) for v in run.views()]
     views = [(v, p) for v, p in views if p]
     if not views:
         return []
-    t = Table(
+    split = Table(
         "decomposition",
-        "Error decomposition: each method's best setting per view",
+        "Error split: each method's best setting per view",
         [
             Column("view", "view"),
             Column("method", "method"),
             Column("rmse", "total RMSE (vs mesh)", True),
-            Column("rmse_hf", "estimator RMSE (vs HF)", True),
-            Column("repr_rmse", "representation RMSE (HF vs mesh)", True),
-            Column("rmse_repr_in", "RMSE in repr. mask", True),
-            Column("rmse_repr_out", "RMSE outside", True),
-            Column("repr_pixels", "repr. mask pixels", True),
+            Column("rmse_sampling", "sampling RMSE (vs limit)", True),
+            Column("rmse_model", "model RMSE (limit vs mesh)", True),
+            Column("mse_cross", "cross term (MSE)", True),
+            Column("share_sampling", "sampling share", True),
+            Column("share_model", "model share", True),
+            Column("share_cross", "cross share", True),
+            Column("limit", "converged limit"),
+            Column("mse", "MSE", True),
+            Column("params", "parameters"),
+            # the height-field bound's columns, for scripts: shown in their own table, not a part of the split
+            Column("rmse_hf", "RMSE vs height field", True),
+            Column("repr_rmse", "height field vs mesh", True),
+        ],
+        caption=(
+            "Per method its setting of least mean RMSE over seeds. Sampling: the method against its setting's "
+            "converged limit (the same method, every other parameter fixed, at sample counts where doubling them "
+            "changes the image by less than the reference's noise): what more samples would buy. Model: the limit "
+            "against the path-traced reference: what no sample count fixes. The parts add up: sampling RMSE^2 + "
+            "model RMSE^2 + cross term = MSE (means over seeds in MSE units), so the three shares sum to 100%."
+        ),
+    )
+    split.hidden = {"params", "mse", "rmse_hf", "repr_rmse"}
+    bound = Table(
+        "heightfield_bound",
+        "Height-field bound: each method's best setting per view (not a part of the split)",
+        [
+            Column("view", "view"),
+            Column("method", "method"),
+            Column("rmse", "total RMSE (vs mesh)", True),
+            Column("rmse_hf", "RMSE vs height field", True),
+            Column("repr_rmse", "height field vs mesh", True),
+            Column("rmse_repr_in", "RMSE where they differ", True),
+            Column("rmse_repr_out", "RMSE elsewhere", True),
+            Column("repr_pixels", "pixels where they differ", True),
             Column("params", "parameters"),
         ],
         caption=(
-            "Per method its setting of least mean RMSE over seeds (the means over seeds). Estimator: the method "
-            "against the height-field reference (the AO definition traced against the G-buffer's depth: what the "
-            "method makes of the depth buffer). Representation: the height-field reference against the path-traced "
-            "one (hidden, thin and off-screen occluders: what no method working from this depth buffer can see). "
-            "The representation mask holds the pixels where the two references differ by more than 0.05."
+            "The height-field reference traces the AO definition against the G-buffer's depth with the experiment's "
+            "thickness assumption (reference.heightfield.thickness; infinite by default): the best answer any "
+            "depth-buffer method making that assumption could reach, how far that is from the mesh (height field "
+            "vs mesh), and the method against it. It is not a part of the error split: a method need not make the "
+            "assumption (a horizon method's falloff is evaluated at the sample's 3-D distance, so it never counts "
+            "the halo an infinitely thick height field puts behind a silhouette), so its RMSE against the height "
+            "field can exceed its total. 'Where they differ': the pixels where the two references differ by more "
+            "than 0.05."
         ),
     )
-    t.hidden = {"params"}
+    bound.hidden = {"params"}
     for view, picks in views:
         for p in picks:
-            pixels = p["repr_pixels"]
-            t.add({"view": view.title, **p}, {"repr_pixels": format_value(int(pixels)) if math.isfinite(pixels) else "-"})
-    images = [representation_image(run, v) for v, _ in views]
-    name = "decomposition"
-    figure = files.later(
-        lambda: decomposition_figure([v.title for v, _ in views], [p for _, p in views], images),
-        name,
-        "Error decomposition per view. Top: |HF - mesh|, where the depth buffer misses the scene. Bottom: per "
-        "method (its best setting) the total RMSE against the path-traced reference and the estimator RMSE against "
-        "the height-field reference; the dashed line is the view's representation RMSE.",
-        "error decomposition per view: representation error images and per-method paired RMSE columns",
-    )
-    return [
+            if p["split"]:
+                split.add(
+                    {"view": view.title, **p, "limit": _limit_text(p)},
+                    {f"share_{k}": _percent(p[f"share_{k}"]) for k in ("sampling", "model", "cross")},
+                )
+            if p["bound"]:
+                pixels = p["repr_pixels"]
+                bound.add(
+                    {"view": view.title, **p},
+                    {"repr_pixels": format_value(int(pixels)) if math.isfinite(pixels) else "-"},
+                )
+    split_views = [(v, [q for q in p if q["split"]]) for v, p in views]
+    split_views = [(v, p) for v, p in split_views if p]
+    blocks: list = [
         doc.Heading(2, "Error decomposition"),
         doc.Text(
-            "Each screen-space method's error split into its estimator error (against the height-field reference, "
-            "which sees only the depth buffer) and the representation error (the height-field reference against the "
-            "path-traced one), per view (docs/metrics.md, 'Error decomposition')."
+            "Each screen-space method's error split into its sampling error (against its setting's converged limit: "
+            "what more samples would buy) and its model error (the limit against the path-traced reference: what no "
+            "sample count fixes), with their cross term; the three add up to the MSE (docs/metrics.md, 'The error "
+            "split')."
         ),
-        files.table(t),
-        figure,
     ]
+    if len(split):
+        blocks.append(files.table(split))
+    if split_views:
+        images = [representation_image(run, v) for v, _ in split_views]
+        blocks.append(
+            files.later(
+                lambda: decomposition_figure([v.title for v, _ in split_views], [p for _, p in split_views], images),
+                "decomposition",
+                "Error split per view. Bottom: per method (its best setting) the total RMSE against the path-traced "
+                "reference, its sampling RMSE (against its converged limit) and its model RMSE (the limit against the "
+                "mesh); sampling^2 + model^2 + cross term = total^2. Top, apart from the split: |HF - mesh|, where "
+                "the height-field bound of depth-buffer methods misses the scene (not a part of the split).",
+                "error split per view: height-field gap images and per-method total, sampling and model RMSE columns",
+            )
+        )
+    if len(bound):
+        blocks += [
+            doc.Text(
+                "Apart from the split, the height-field bound: the best any depth-buffer method with the experiment's "
+                "thickness assumption could reach. It is not a part of the split, and a method can be nearer the mesh "
+                "than it (docs/metrics.md, 'The height-field bound')."
+            ),
+            files.table(bound),
+        ]
+    return blocks
 
 
 def decomposition_figure(titles: list[str], picks: list[list[dict]], images: list[np.ndarray | None]):
-    """Per view a column: the |HF - mesh| image (one colour scale for all, its bar at the right) over
-    paired bars of total and estimator RMSE per method, the representation RMSE as a dashed line."""
+    """Per view a column: the |HF - mesh| image (one colour scale for all, its bar at the right; the
+    height-field bound, apart from the split) over triples of bars per method: total, sampling and
+    model RMSE."""
     from aobench.report.chart import FONT_PX, LINE_PX, Figure, LegendEntry, colour_bar_width, legend_size, text_width
     from aobench.report.raster import colour_mapped, lut
 
@@ -150,8 +252,8 @@ def decomposition_figure(titles: list[str], picks: list[list[dict]], images: lis
     title_h = 8 + LINE_PX * max(len(_wrapped(t)) for t in titles)
     entries = [
         LegendEntry("total (vs mesh)", "#0072B2", patch=True),
-        LegendEntry("estimator (vs HF)", "#E69F00", patch=True),
-        LegendEntry("representation (HF vs mesh)", "#000000", dash="5 3"),
+        LegendEntry("sampling (vs converged limit)", "#E69F00", patch=True),
+        LegendEntry("model (limit vs mesh)", "#009E73", patch=True),
     ]
     legend_w, legend_h = legend_size(entries)
     width = left + n * panel + (n - 1) * gap + bar_w
@@ -161,7 +263,7 @@ def decomposition_figure(titles: list[str], picks: list[list[dict]], images: lis
     for k, (title, p, image) in enumerate(zip(titles, picks, images, strict=True)):
         x = left + k * (panel + gap)
         fig.text_lines(x + panel / 2, 0, _wrapped(title))
-        h, w = (image.shape if image is not None else (3, 4))
+        h, w = image.shape if image is not None else (3, 4)
         iw, ih = (panel, panel * h / w) if w >= h else (panel * w / h, panel)
         if image is None:
             fig.text_lines(x + panel / 2, title_h + image_h / 2 - LINE_PX, ["no height-field", "reference"])
@@ -171,11 +273,10 @@ def decomposition_figure(titles: list[str], picks: list[list[dict]], images: lis
         ax.categories([q["method"] for q in p])
         ax.rotate_xticks = True
         at = np.arange(len(p))
-        ax.bars(at - 0.2, [q["rmse"] for q in p], 0.4, entries[0].colour)
-        ax.bars(at + 0.2, [q["rmse_hf"] for q in p], 0.4, entries[1].colour)
-        representation = p[0]["repr_rmse"]
-        if math.isfinite(representation):
-            ax.hline(representation, "#000000", dash="5 3")
+        for offset, key, entry in zip(
+            (-0.27, 0.0, 0.27), ("rmse", "rmse_sampling", "rmse_model"), entries, strict=True
+        ):
+            ax.bars(at + offset, [q[key] for q in p], 0.26, entry.colour)
         ax.ylabel = "RMSE" if k == 0 else ""
     if finite:
         fig.colour_bar(left + n * panel + (n - 1) * gap + 12, title_h, image_h, lut("magma"), 0.0, top, "|HF - mesh|")

@@ -14,10 +14,14 @@ Dalal (2005) write it out, in NumPy (docs/reports.md, "Reports").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from aobench.report.flip import FlipCache
 
 # A warm clay (sRGB-encoded), a mid-tone so that both darkening and brightening errors of the
 # accessibility change the colour visibly; a white albedo would clip brightening at 1.
@@ -275,11 +279,13 @@ class GridMaps:
     windows: list[tuple[int, int, int] | None]
     reference: np.ndarray | None
     mask: np.ndarray | None = None  # the reference's hit pixels
+    uris: dict = field(default_factory=dict)  # each cell's PNG data: URI, once drawn (grid_image)
+    flip_cache: FlipCache | None = None  # where the maps computed here are kept (aobench/report/flip.py)
 
     def add_flips(self) -> None:
-        """The FLIP maps: the worker's, stored with each score; computed here (the costliest maps,
-        and no colour scale needs them: by ``grid_image``, in the process that draws the grid) only
-        for a run folder that lacks one."""
+        """The FLIP maps: the worker's, stored with each score where the experiment computed FLIP;
+        computed here (the costliest maps, and no colour scale needs them: by ``grid_image``, in the
+        process that draws the grid), through ``flip_cache`` when set, for a row that has none."""
         self.flips = [
             None if err is None else cell.flip if _same_shape(cell.flip, err) else self._flip(cell)
             for cell, err in zip(self.columns, self.errors, strict=True)
@@ -291,7 +297,10 @@ class GridMaps:
         # The scored pixels of the worker's metrics: hit in the reference and in the G-buffer (the
         # method's output is NaN exactly off the G-buffer), so the map's mean is the stored flip.
         assert cell.accessibility is not None and self.reference is not None and self.mask is not None  # an error map
-        return flip_map(cell.accessibility, self.reference, self.mask & np.isfinite(cell.accessibility))
+        mask = self.mask & np.isfinite(cell.accessibility)
+        if self.flip_cache is not None:
+            return self.flip_cache.map(cell.accessibility, self.reference, mask)
+        return flip_map(cell.accessibility, self.reference, mask)
 
 
 def _same_shape(image: np.ndarray | None, like: np.ndarray) -> bool:
@@ -355,14 +364,26 @@ class GridStats:
     mean_flip: list[float]
 
 
-ROW_NAMES = (
+# The panels of a method's row, left to right (docs/reports.md, "Figures"); a header names each,
+# with its colour bar under the name.
+PANEL_NAMES = (
     "accessibility",
-    "signed error\n(method - ref.)",
-    "FLIP\nvs reference",
-    "worst region,\nnative px:\nmethod | ref.",
-    "composite\n(albedo x A)",
-    "CIEDE2000\nvs reference",
+    "signed error (method - ref.)",
+    "FLIP vs reference",
+    "worst region, native px: method | ref.",
+    "composite (albedo x A)",
+    "CIEDE2000 vs reference",
 )
+ROW_NAMES = PANEL_NAMES  # the name the panels had when they were the grid's rows
+ALL_PANELS = tuple(range(len(PANEL_NAMES)))
+# What report.html shows of each grid: accessibility, signed error and the worst region, for every
+# image; FLIP, the composite and CIEDE2000 are in the full grid beside it (grid_full__<view>.svg),
+# which the page links. Measured on the default experiment (docs/measurements.md, 2026-12-24): its
+# six grids take 1.5 MB of the page with FLIP, about 1.0 MB without, within its 2 MB with the rest.
+PAGE_PANELS = (0, 1, 3)
+# The page's cells at most this wide: a 128-px view one pixel a pixel (its rows stay short: the
+# default experiment's page is six such grids); the full grid enlarges them to CELL_PX.
+PAGE_CELL_PX = 192
 
 
 # Pixels between two cells of a grid row; a cell's width on screen (views are enlarged by whole
@@ -372,28 +393,42 @@ CELL_PX = 256
 ZOOM_COLOUR = "#E69F00"
 
 
-def cell_size(shape: tuple[int, int]) -> tuple[int, int]:
+def cell_size(shape: tuple[int, int], fit: float | None = None) -> tuple[int, int]:
     """(height, width) of a grid cell on screen for a view of ``shape``: enlarged by the largest
-    whole factor that fits CELL_PX (each image pixel a square block), or shrunk to CELL_PX wide."""
+    whole factor that fits CELL_PX (and ``fit``, the width a cell may take), each image pixel a
+    square block, or shrunk to that width when even one pixel a pixel is wider."""
     h, w = shape
-    if w <= CELL_PX:
-        k = max(1, CELL_PX // w)
+    room = CELL_PX if fit is None else max(16, min(CELL_PX, int(fit)))
+    if w <= room:
+        k = max(1, room // w)
         return h * k, w * k
-    return max(1, round(h * CELL_PX / w)), CELL_PX
+    return max(1, round(h * room / w)), room
 
 
-def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None = None):
-    """The image grid as an SVG figure (aobench.report.chart.Figure). Rows: accessibility (a
-    rectangle marks each method's worst region), signed error (method - reference), FLIP, the worst
-    region at native resolution (each image pixel a square block, the method beside the reference),
-    the composite (albedo x accessibility) and CIEDE2000 of the composite against the reference's.
-    Column 0 is the reference. ``scale``: the colour bars' ranges (default: this grid's own).
+def grid_image(
+    maps: GridMaps,
+    title: str,
+    footer: str,
+    scale: GridScale | None = None,
+    panels: tuple[int, ...] = ALL_PANELS,
+    fit_px: float | None = None,
+    cell_px: int | None = None,
+):
+    """The image grid as an SVG figure (aobench.report.chart.Figure): one row per image (the
+    reference first, then each method at its best and its default setting), its label at the left;
+    columns, the ``panels`` of PANEL_NAMES: accessibility (a rectangle marks the method's worst
+    region), signed error (method - reference), FLIP, the worst region at native resolution (each
+    image pixel a square block, the method beside the reference), the composite (albedo x
+    accessibility) and CIEDE2000 of the composite against the reference's. A header names each
+    column with its colour bar under the name, so every bar is as wide as its maps and no wider
+    than the grid. ``fit_px``: the widest the figure may be (cells shrink by whole pixel factors
+    to fit it, and to ``cell_px`` each); ``scale``: the colour bars' ranges (default: this grid's own).
 
-    Each cell is its map at the view's own resolution, a small PNG the SVG enlarges without
-    smoothing (every image pixel a square block); text, frames and colour bars are vector. Drawn
-    upscaled into one large PNG instead, a grid cost its enlarged pixels to map, paste and encode."""
+    Each cell is its map at the view's own resolution, a small palette PNG the SVG enlarges
+    without smoothing (every image pixel a square block), encoded once per grid and shared by the
+    page's grid and the full one; text, frames and colour bars are vector."""
     from aobench.report import raster
-    from aobench.report.chart import FONT_PX, LINE_PX, Figure, colour_bar_width, text_width
+    from aobench.report.chart import LINE_PX, NOTE_PX, Figure, png_data_uri, text_width, wrap_px
 
     scale = scale or grid_scale([maps], shared=False)
     error_range, de_range = scale.error_range, scale.delta_e_range
@@ -401,40 +436,50 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
     columns = maps.columns
     mean_de = [_mean(d) for d in maps.delta_es[1:]]
     mean_flip = [_mean(f) for f in maps.flips[1:]]
-    background = np.array(raster.hex_rgb(BACKGROUND), dtype=np.uint8)
-    n, rows = len(columns), len(ROW_NAMES)
     h, w = maps.shape
-    ch, cw = cell_size(maps.shape)
+    pad, line = 8, LINE_PX
+    labels = [(cell.label + (f"\n{cell.note}" if cell.note else "")).split("\n") for cell in columns]
+    left = max(text_width(part) for label in labels for part in label) + 2 * pad
+    # In a narrow figure (a paper's column) each row's label goes above its cells, which get the width.
+    above = fit_px is not None and left > LABELS_ABOVE * fit_px
+    if above:
+        assert fit_px is not None
+        left = pad
+        labels = [
+            [*wrap_px(cell.label.replace("\n", " "), fit_px - 2 * pad), *(wrap_px(cell.note, fit_px - 2 * pad) if cell.note else [])]
+            for cell in columns
+        ]
+    if fit_px is not None:
+        room = min((fit_px - left - pad) / len(panels) - CELL_GAP_PX, cell_px or CELL_PX)
+        ch, cw = cell_size(maps.shape, room)
+    else:
+        ch, cw = cell_size(maps.shape)
     sy, sx = ch / h, cw / w
 
-    def mapped(values, cmap_name: str, vmin: float, vmax: float) -> np.ndarray:
-        return raster.colour_mapped(values, cmap_name, vmin, vmax, BACKGROUND)
+    def indexed(values, cmap_name: str, vmin: float, vmax: float):
+        return raster.colour_indexed(values, cmap_name, vmin, vmax, BACKGROUND)
 
-    # cells[r][j]: (pixels, x offset, y offset, width, height) within the cell's ch x cw box
-    cells: list[list[tuple | None]] = [[None] * n for _ in range(rows)]
+    # cells[r][j]: (key, pixels, x offset, y offset, width, height) within the cell's ch x cw box
+    cells: list[list[tuple | None]] = [[None] * len(columns) for _ in PANEL_NAMES]
     texts: dict[tuple[int, int], str] = {}
     notes: dict[tuple[int, int], str] = {}
     for j, cell in enumerate(columns):
         acc = cell.accessibility
         if acc is None:
-            for r in range(rows):
+            for r in ALL_PANELS:
                 texts[(r, j)] = "image missing"
             continue
-        cells[0][j] = (mapped(acc, "gray", 0.0, 1.0), 0, 0, cw, ch)
-        comp = maps.composites[j]
-        assert comp is not None  # every image has its composite
-        srgb = np.round(np.clip(np.nan_to_num(comp), 0.0, 1.0) * 255).astype(np.uint8)
-        srgb[~np.isfinite(comp).all(axis=-1)] = background
-        cells[4][j] = (srgb, 0, 0, cw, ch)
+        cells[0][j] = (("acc", j), lambda acc=acc: indexed(acc, "gray", 0.0, 1.0), 0, 0, cw, ch)
+        cells[4][j] = (("comp", j), lambda acc=acc: composite_indexed(acc), 0, 0, cw, ch)
         err, flip, window, de = maps.errors[j], maps.flips[j], maps.windows[j], maps.delta_es[j]
         if err is None:
             for r in (1, 2, 3, 5):
                 texts[(r, j)] = "the reference" if j == 0 else "no reference"
             continue
         assert window is not None and de is not None and maps.reference is not None  # made with the error map
-        cells[1][j] = (mapped(err, ERROR_CMAP, -error_range, error_range), 0, 0, cw, ch)
+        cells[1][j] = (("err", j, error_range), lambda err=err: indexed(err, ERROR_CMAP, -error_range, error_range), 0, 0, cw, ch)
         if flip is not None:
-            cells[2][j] = (mapped(flip, FLIP_CMAP, 0.0, 1.0), 0, 0, cw, ch)
+            cells[2][j] = (("flip", j), lambda flip=flip: indexed(flip, FLIP_CMAP, 0.0, 1.0), 0, 0, cw, ch)
             notes[(2, j)] = f"mean {mean_flip[j - 1]:.3g}"
         else:
             texts[(2, j)] = "no flip-evaluator"
@@ -445,61 +490,94 @@ def grid_image(maps: GridMaps, title: str, footer: str, scale: GridScale | None 
         )
         k = max(1, min(ch // crop.shape[0], cw // crop.shape[1]))  # whole blocks: every pixel stays square
         zh, zw = crop.shape[0] * k, crop.shape[1] * k
-        cells[3][j] = (mapped(crop, "gray", 0.0, 1.0), (cw - zw) // 2, (ch - zh) // 2, zw, zh)
-        notes[(3, j)] = f"{size} px at ({col}, {row}), x{k}"
-        cells[5][j] = (mapped(de, DELTA_E_CMAP, 0.0, de_range), 0, 0, cw, ch)
+        cells[3][j] = (("zoom", j), lambda crop=crop: indexed(crop, "gray", 0.0, 1.0), (cw - zw) // 2, (ch - zh) // 2, zw, zh)
+        notes[(3, j)] = f"{size} px at ({col},{row}) x{k}"
+        cells[5][j] = (("de", j, de_range), lambda de=de: indexed(de, DELTA_E_CMAP, 0.0, de_range), 0, 0, cw, ch)
         notes[(5, j)] = f"mean {mean_de[j - 1]:.3g}"
 
-    which = "shared by every view" if scale.shared else "this view's own"
+    which = "shared" if scale.shared else "this view's"
     bars = {
-        0: ("gray", 0.0, 1.0, "accessibility", "neither"),
-        1: (ERROR_CMAP, -error_range, error_range, f"error ±{error_range:.3g}\n({ERROR_PERCENTILE:g}th pct |error|,\n{which})", "both"),
-        2: (FLIP_CMAP, 0.0, 1.0, "FLIP (0 to 1)", "neither"),
-        5: (DELTA_E_CMAP, 0.0, de_range, f"CIEDE2000\n(0 to {de_range:.3g},\n{which})", "max"),
+        0: ("gray", 0.0, 1.0, "neither"),
+        1: (ERROR_CMAP, -error_range, error_range, "both"),
+        2: (FLIP_CMAP, 0.0, 1.0, "neither"),
+        5: (DELTA_E_CMAP, 0.0, de_range, "max"),
     }
-    bars = {r: b for r, b in bars.items() if any(c is not None for c in cells[r][1 if r else 0 :])}
-
-    pad, line = 8, LINE_PX
-    labels = [(cell.label + (f"\n{cell.note}" if cell.note else "")).split("\n") for cell in columns]
-    left = max(text_width(part) for name in ROW_NAMES for part in name.split("\n")) + 2 * pad
-    bar_w = max((colour_bar_width(b[1], b[2], b[3]) for b in bars.values()), default=0)
-    grid_w = n * cw + (n - 1) * CELL_GAP_PX
-    width = left + grid_w + (bar_w + 3 * pad if bars else pad)
-    title_lines, footer_lines = title.split("\n"), footer.split("\n") if footer else []
+    headers = {
+        1: f"signed error (method - ref.), ±{error_range:.3g}: {ERROR_PERCENTILE:g}th pct |error|, {which}",
+        5: f"CIEDE2000 vs reference, 0 to {de_range:.3g}: {DELTA_E_PERCENTILE:g}th pct, {which}",
+    }
+    bars = {r: b for r, b in bars.items() if r in panels and any(c is not None for c in cells[r][1 if r else 0 :])}
+    head_lines = {r: wrap_px(headers.get(r, PANEL_NAMES[r]), cw) for r in panels}
+    bar_h = BAR_HEIGHT if bars else 0
+    names_h = max(len(v) for v in head_lines.values()) * line + 4
+    head_h = names_h + (bar_h + pad if bars else 0)
+    grid_w = len(panels) * cw + (len(panels) - 1) * CELL_GAP_PX
+    width = left + grid_w + pad
+    title_lines = wrap_px(title, width - 2 * pad)
+    footer_lines = [part for text in footer.split("\n") for part in wrap_px(text, width - 2 * pad)] if footer else []
     label_h = max(len(t) for t in labels) * line
-    row_h = ch + line + pad  # the cells, a line of notes under them
-    height = pad + len(title_lines) * line + pad + label_h + rows * row_h + len(footer_lines) * line + pad
+    # the cells, a line of notes under them; the label beside them, or above them
+    row_h = (label_h + ch + line if above else max(ch + line, label_h)) + pad
+    top = pad + len(title_lines) * line + pad
+    height = top + head_h + len(columns) * row_h + len(footer_lines) * line + pad
     fig = Figure(width, height)
     fig.text_lines(width / 2, pad, title_lines)
-    y0 = pad + len(title_lines) * line + pad + label_h
+    for i, r in enumerate(panels):
+        x = left + i * (cw + CELL_GAP_PX)
+        fig.text_lines(x + cw / 2, top, head_lines[r])
+        if r in bars:
+            cmap_name, vmin, vmax, extend = bars[r]
+            fig.colour_bar_across(x, top + names_h, cw, raster.lut(cmap_name), vmin, vmax, extend)
+    y0 = top + head_h
     for j, label in enumerate(labels):
-        fig.text_lines(left + j * (cw + CELL_GAP_PX) + cw / 2, y0 - 4 - len(label) * line, label)
-    for r in range(rows):
-        y = y0 + r * row_h
-        name = ROW_NAMES[r].split("\n")
-        fig.text_lines(pad, y + ch / 2 - len(name) * line / 2, name, "start")
-        for j in range(n):
-            x = left + j * (cw + CELL_GAP_PX)
+        y = y0 + j * row_h
+        fig.text_lines(pad, y, label, "start")
+        if above:
+            y += label_h
+        for i, r in enumerate(panels):
+            x = left + i * (cw + CELL_GAP_PX)
             fig.box(x, y, cw, ch, BACKGROUND)
             placed = cells[r][j]
             if placed is not None:
-                pixels, dx, dy, iw, ih = placed
-                fig.image(pixels, x + dx, y + dy, iw, ih)
+                key, pixels, dx, dy, iw, ih = placed
+                if key not in maps.uris:
+                    maps.uris[key] = png_data_uri(pixels())
+                fig.image(None, x + dx, y + dy, iw, ih, uri=maps.uris[key])
             if (r, j) in texts:
-                parts = texts[(r, j)].split("\n")
+                parts = wrap_px(texts[(r, j)], cw - 4)
                 fig.text_lines(x + cw / 2, y + ch / 2 - len(parts) * line / 2, parts)
             if (r, j) in notes:
-                fig.text(x + cw / 2, y + ch + FONT_PX, notes[(r, j)], "middle")
+                fig.extra.append(_note(x + cw / 2, y + ch + NOTE_PX + 1, notes[(r, j)]))
             window = maps.windows[j]
             if r == 0 and window is not None:
                 wr, wc, size = window
                 fig.rectangle(x + wc * sx + 1, y + wr * sy + 1, size * sx - 2, size * sy - 2, ZOOM_COLOUR)
-        if r in bars:
-            cmap_name, vmin, vmax, bar_label, extend = bars[r]
-            fig.colour_bar(left + grid_w + 2 * pad, y, ch, raster.lut(cmap_name), vmin, vmax, bar_label, extend)
     if footer_lines:
-        fig.text_lines(pad, y0 + rows * row_h, footer_lines, "start")
+        fig.text_lines(pad, y0 + len(columns) * row_h, footer_lines, "start")
     return fig, GridStats(mean_de, error_range, de_range, mean_flip)
+
+
+LABELS_ABOVE = 0.3  # a label column wider than this share of the figure's width goes above the rows
+BAR_HEIGHT = 14 + 6 + 14  # chart.Figure.colour_bar_across: the bar, its ticks and their values
+
+
+def _note(x: float, y: float, text: str) -> str:
+    from aobench.report.chart import NOTE_PX, text_svg
+
+    return text_svg(x, y, text, "middle", size=NOTE_PX)
+
+
+def composite_indexed(accessibility: np.ndarray):
+    """The composite (albedo x accessibility, as composite_srgb) as an indexed image: it depends on
+    the clipped accessibility alone, so 255 steps of it and the background colour."""
+    from aobench.report import raster
+
+    levels = np.linspace(0.0, 1.0, raster.STEPS)
+    ramp = np.round(np.clip(srgb_encode(composite_linear(levels[None, :])[0]), 0.0, 1.0) * 255).astype(np.uint8)
+    pal = np.empty((256, 3), np.uint8)
+    pal[: raster.STEPS] = ramp
+    pal[raster.BAD_INDEX] = raster.hex_rgb(BACKGROUND)
+    return raster.Indexed(raster.steps(np.clip(accessibility, 0.0, 1.0), 0.0, 1.0), pal)
 
 
 def _mean(values: np.ndarray | None) -> float:

@@ -19,7 +19,7 @@ from typing import Any
 from aobench.definition import DEFAULT_RADIUS, AODefinition
 from aobench.errors import UserError
 from aobench.results import layout
-from aobench.results.folder import UNREADABLE, read_manifest, read_results
+from aobench.results.folder import UNREADABLE, read_manifest, read_results, resolve_run_folder
 
 # Listing every missing setting of a large sweep would bury the report: this many, then a count.
 MAX_MISSING_LISTED = 40
@@ -210,8 +210,10 @@ def machine_text(machine: dict[str, Any]) -> str:
 
 
 def load_run(path: str | Path) -> RunFolder:
-    """Load a run folder; a UserError when it is not one or is of another schema version."""
-    path = Path(path)
+    """Load a run folder; a UserError when it is not one or is of another schema version. An
+    experiment's folder (``results/default``) or its ``latest`` pointer loads the run that finished last
+    in it (docs/experiments.md, "The latest run")."""
+    path = resolve_run_folder(path)
     manifest = read_manifest(path)
     missing: list[str] = []
     status = manifest.get("status")

@@ -34,19 +34,31 @@ def timing_label(rows) -> str:
 
 
 def time_error_figure(
-    view_rows, metric: str, title: str, machine: str, noise_floor: float | None, runs=None, by_method=None
+    view_rows,
+    metric: str,
+    title: str,
+    machine: str = "",
+    noise_floor: float | None = None,
+    runs=None,
+    by_method=None,
+    width: float | None = None,
 ) -> chart.Figure:
     """Time against error on log-log axes: every scored run as a faint dot, each setting (seeds
     averaged) as its method's marker with its 95% time interval as a horizontal error bar, and each
     method's Pareto front over its settings as a line; the reference's noise floor as a dotted line
-    (RMSE only); the legend outside the axes.
+    (RMSE only); the legend outside the axes (right of them, below them in a figure narrower than
+    NARROW_PX).
 
     ``runs``: for a comparison, a list of (label, rows): run A solid with filled markers, later
     runs dashed with hollow ones; else the view's rows alone. ``by_method``: the view's settings
-    per method where the caller has them already (the first run's)."""
+    per method where the caller has them already (the first run's). ``title``: drawn above the
+    axes ("" for none, as a paper's figure); ``machine`` is the caption's, never the title's
+    (docs/reports.md, "Figures"). ``width``: in pixels (default 8.6 in at DPI)."""
+    del machine  # the caller's caption names the machine and its load
     runs = runs or [("", view_rows)]
-    width, height = 8.6 * DPI, 4.4 * DPI
-    title_lines = textwrap.wrap(f"{title}; machine: {machine}", 110)
+    width = width or 8.6 * DPI
+    height = max(3.0 * DPI, min(4.4 * DPI, width * 0.62))
+    title_lines = textwrap.wrap(title, int(width / 8)) if title else []
     top = 12 + LINE_PX * len(title_lines)
     ax = chart.Axes(0, 0, 0, 0)
     ax.set_xscale(True)
@@ -69,38 +81,52 @@ def time_error_figure(
             front = settings_front(points)
             ax.line([s.time_ms for s in front], [s.error for s in front], colour, dash=None if r == 0 else "5 3")
             prefix = f"{run_label}: " if run_label else ""
-            ax.scatter(x, y, colour, marker, 4.0, face=colour if r == 0 else "white",
-                       label=f"{prefix}{method} ({timing_label(m)})")  # fmt: skip
+            # In a narrow figure the renderer and clock go on the label's second line.
+            label = f"{prefix}{method} ({timing_label(m)})" if width >= NARROW_PX else f"{prefix}{method}\n  {timing_label(m)}"
+            ax.scatter(x, y, colour, marker, 4.0, face=colour if r == 0 else "white", label=label)
     if noise_floor is not None and math.isfinite(noise_floor) and noise_floor > 0 and metric == "rmse":
         ax.hline(noise_floor, "#4d4d4d", dash="1.5 3", label="reference noise floor (RMS stderr)")
-    ax.xlabel = "time per frame, median (ms, log scale); bars: 95% interval"
-    ax.ylabel = f"{_metric_label(metric)} (log scale), mean over seeds"
-    legend_w = chart.legend_size(ax.legend_entries)[0] if ax.legend_entries else 0
-    left = 0.8 * DPI
-    ax.box = (left, top, width - left - legend_w - 24, height - top - 0.55 * DPI)
+    if width >= NARROW_PX:
+        ax.xlabel = "time per frame, median (ms, log scale); bars: 95% interval"
+        ax.ylabel = f"{_metric_label(metric)} (log scale), mean over seeds"
+    else:
+        ax.xlabel, ax.ylabel = "median time (ms); bars: 95% interval", f"{_metric_label(metric)}, mean over seeds"
+    left = max(0.8 * DPI, ax.ylabel_room()) if width >= NARROW_PX else ax.ylabel_room()
     fig = chart.Figure(width, height)
     fig.axes.append(ax)
-    fig.text_lines(width / 2, 6, title_lines)
-    fig.legend(width - legend_w - 10, top, ax.legend_entries)
+    if title_lines:
+        fig.text_lines(width / 2, 6, title_lines)
+    if width >= NARROW_PX:
+        legend_w = chart.legend_size(ax.legend_entries)[0] if ax.legend_entries else 0
+        ax.box = (left, top, width - left - legend_w - 24, height - top - 0.55 * DPI)
+        fig.legend(width - legend_w - 10, top, ax.legend_entries)
+    else:
+        ax.box = (left, top, width - left - 12, height - top - 0.55 * DPI)
+        fig.legend_below()
     return fig
+
+
+NARROW_PX = 800  # narrower figures (a paper's column) put the legend below the axes
 
 
 def _metric_label(metric: str) -> str:
     return metric.upper() if metric in ("rmse", "mae", "mse") else metric
 
 
-def sweep_figure(sweeps: list[Sweep], metric: str, title: str, machine: str) -> chart.Figure:
+SWEEP_PANEL_PX = 260  # one sweep panel's width: three sweep figures of one panel side by side in the page
+
+
+def sweep_figure(sweeps: list[Sweep], metric: str, title: str, machine: str = "", width: float | None = None) -> chart.Figure:
     """One panel per swept parameter: the mean error over seeds per line, the min-max band, the runs;
-    each panel's legend under it, outside the data."""
+    each panel's legend under it, outside the data. The error axis is logarithmic where it spans a
+    decade. Panels SWEEP_PANEL_PX wide side by side, or as many as fit ``width`` a row, wrapping;
+    ``title`` (the method) above ("" for none); the machine is the caption's."""
+    del machine  # the caller's caption names it
     n = len(sweeps)
-    width = (min(4.0 * n, 12.0) + 0.5) * DPI
-    text = f"{title}. Lines: mean over seeds; band: min to max over seeds. Machine: {machine}"
-    title_lines = textwrap.wrap(text, int(width / DPI * 12))
-    top, left, gap, right = 12 + LINE_PX * len(title_lines), 0.7 * DPI, 0.7 * DPI, 0.15 * DPI
-    panel_w, panel_h = (width - left - right - gap * (n - 1)) / n, 2.6 * DPI
+    left, gap, right = 0.6 * DPI, 0.55 * DPI, 0.15 * DPI
     panels = []
-    for k, sweep in enumerate(sweeps):
-        ax = chart.Axes(left + k * (panel_w + gap), top, panel_w, panel_h)
+    for sweep in sweeps:
+        ax = chart.Axes(0, 0, 0, 0)
         for i, line in enumerate(sweep.lines):
             colour = PALETTE[i % len(PALETTE)]
             seeds = int(line.seeds.max()) if len(line.seeds) else 0
@@ -112,14 +138,83 @@ def sweep_figure(sweeps: list[Sweep], metric: str, title: str, machine: str) -> 
         xs = np.concatenate([line.x for line in sweep.lines]) if sweep.lines else np.array([])
         if len(xs) and xs.min() > 0 and xs.max() / xs.min() >= 4:
             ax.set_xscale(True, base=2)  # sample counts are swept in powers of two: a log axis spaces them evenly
+        ax.auto_log(x=False, y=True)
         ax.xlabel = sweep.parameter + (f" (= {', '.join(sweep.partners)}, zipped)" if sweep.partners else "")
         ax.ylabel = _metric_label(metric)
         panels.append(ax)
+    left = max([left, *(ax.ylabel_room() for ax in panels)])  # room for the widest tick labels and the label
+    # Each panel's legend hangs under it from its left margin: a column is as wide as the wider of the two.
+    legend_w = max((chart.legend_size(ax.legend_entries)[0] for ax in panels if ax.legend_entries), default=0)
     legend_h = max((chart.legend_size(ax.legend_entries)[1] for ax in panels if ax.legend_entries), default=0)
+
+    def columns_width(per_row: int, panel_w: float) -> float:
+        pitch = max(panel_w + gap, legend_w + 12)
+        return left + (per_row - 1) * pitch + max(panel_w + right, legend_w + 6 - left)
+
+    if width is None:
+        per_row, panel_w = n, float(SWEEP_PANEL_PX)
+        width = columns_width(per_row, panel_w)
+    else:
+        per_row = n
+        while True:
+            panel_w = (width - left - right - gap * (per_row - 1)) / per_row
+            if per_row == 1 or (panel_w >= SWEEP_PANEL_PX * 0.8 and columns_width(per_row, panel_w) <= width):
+                break
+            per_row -= 1
+    pitch = max(panel_w + gap, legend_w + 12)
+    title_lines = textwrap.wrap(title, int(width / 8)) if title else []
+    top = (12 + LINE_PX * len(title_lines)) if title_lines else 10
+    panel_h = min(2.2 * DPI, panel_w * 0.8)
     below = 2 * FONT_PX + 24
-    fig = chart.Figure(width, top + panel_h + below + legend_h + 8)
-    fig.text_lines(width / 2, 6, title_lines)
-    for ax in panels:
+    row_h = panel_h + below + legend_h + 12
+    fig = chart.Figure(width, top + math.ceil(n / per_row) * row_h)
+    if title_lines:
+        fig.text_lines(width / 2, 6, title_lines)
+    for k, ax in enumerate(panels):
+        x0 = left + (k % per_row) * pitch
+        y0 = top + (k // per_row) * row_h
+        ax.box = (x0, y0, panel_w, panel_h)
         fig.axes.append(ax)
-        fig.legend(ax.box[0], top + panel_h + below, ax.legend_entries)
+        fig.legend(max(4.0, x0 - left + 6), y0 + panel_h + below, ax.legend_entries)
+    return fig
+
+
+def overview_figure(views: list[tuple[str, dict]], metric: str, width: float | None = None) -> chart.Figure:
+    """The answer at a glance: one log-log panel per view (its title the view), each method's
+    settings (seeds averaged) as its marker and its Pareto front of median time against mean error
+    as a line; one legend below. ``views``: (title, settings per method) in the report's order."""
+    width = width or 8.6 * DPI
+    n = max(1, len(views))
+    per_row = max(min(n, 2), min(n, int(width // (2.6 * DPI))))  # a paper's column still takes two
+    left, gap, right, top = 0.62 * DPI, 0.5 * DPI, 0.12 * DPI, 8 + LINE_PX
+    panel_w = (width - left - right - gap * (per_row - 1)) / per_row
+    panel_h = min(2.1 * DPI, panel_w * 0.72)
+    titles = [chart.wrap_px(title, panel_w + gap - 8) for title, _ in views]  # never over the next panel's
+    top = 8 + LINE_PX * max(len(t) for t in titles)
+    row_h = top + panel_h + 2 * FONT_PX + 26
+    methods = [m for _, by_method in views for m in by_method]
+    colours, markers = method_colours(methods), method_markers(methods)
+    fig = chart.Figure(width, math.ceil(n / per_row) * row_h + 6)
+    seen: dict[str, chart.LegendEntry] = {}
+    for k, (_title, by_method) in enumerate(views):
+        x0 = left + (k % per_row) * (panel_w + gap)
+        y0 = (k // per_row) * row_h + top
+        ax = fig.add_axes(x0, y0, panel_w, panel_h)
+        ax.set_xscale(True)
+        ax.set_yscale(True)
+        for method, found in by_method.items():
+            points = [s for s in found if s.time_ms > 0 and s.error > 0]
+            if not points:
+                continue
+            colour, marker = colours[method], markers[method]
+            front = settings_front(points)
+            ax.scatter([s.time_ms for s in points], [s.error for s in points], colour, marker, 2.6, alpha=0.45, edge=0)
+            ax.line([s.time_ms for s in front], [s.error for s in front], colour, marker=marker, radius=3.2)
+            seen.setdefault(method, chart.LegendEntry(method, colour, marker, None, ""))
+        fig.text_lines(x0 + panel_w / 2, y0 - 6 - LINE_PX * len(titles[k]), titles[k])
+        ax.xlabel = "time (ms)" if k // per_row == math.ceil(n / per_row) - 1 else ""
+        ax.ylabel = _metric_label(metric) if k % per_row == 0 else ""
+    if seen:
+        fig.axes[0].legend_entries = list(seen.values())
+        fig.legend_below()
     return fig

@@ -8,6 +8,7 @@ at), measured by Pillow, so the SVG figures (aobench.report.chart) lay out label
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,3 +64,48 @@ def text_size(text: str, size: int = FONT_PX) -> tuple[int, int]:
     """(width, height) in pixels of a possibly multi-line text."""
     lines = text.split("\n")
     return max(int(np.ceil(font(size).getlength(line))) for line in lines), len(lines) * (size + 3)
+
+
+# An indexed image: 255 steps of a colour map and one "bad" colour (index BAD_INDEX), one byte a
+# pixel. PNG stores it as a palette image, a third of the RGB image's bytes before compression and
+# about half after on the report's noisy error maps, and faster to encode (docs/reports.md, "Speed").
+STEPS = 255
+BAD_INDEX = 255
+
+
+@dataclass(frozen=True)
+class Indexed:
+    """Pixels as palette indices (H x W uint8) and the palette (256 x 3 uint8)."""
+
+    indices: np.ndarray
+    palette: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.indices.shape[0], self.indices.shape[1]
+
+
+def palette(cmap_name: str, bad: str) -> np.ndarray:
+    """STEPS entries of a colour map's table, evenly spaced from its first to its last, then ``bad``."""
+    table = lut(cmap_name)
+    out = np.empty((256, 3), np.uint8)
+    out[:STEPS] = table[np.round(np.linspace(0, 255, STEPS)).astype(np.int64)]
+    out[BAD_INDEX] = hex_rgb(bad)
+    return out
+
+
+def colour_indexed(values: np.ndarray, cmap_name: str, vmin: float, vmax: float, bad: str) -> Indexed:
+    """``values`` on [vmin, vmax] (clipped) as one of STEPS steps of the colour map; non-finite ones
+    as ``bad``. Within one step (1/255 of the range) of :func:`colour_mapped`."""
+    return Indexed(steps(values, vmin, vmax), palette(cmap_name, bad))
+
+
+def steps(values: np.ndarray, vmin: float, vmax: float) -> np.ndarray:
+    """The palette index of each value: round((v - vmin) / (vmax - vmin) x (STEPS - 1)), clipped;
+    BAD_INDEX where it is not finite."""
+    span = vmax - vmin if vmax > vmin else 1.0
+    v = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(v)
+    k = np.clip(np.round((np.where(finite, v, vmin) - vmin) / span * (STEPS - 1)), 0, STEPS - 1).astype(np.uint8)
+    k[~finite] = BAD_INDEX
+    return k

@@ -24,12 +24,17 @@ from aobench.errors import UserError
 from aobench.report import analysis as an
 from aobench.report import budgets as bu
 from aobench.report import document as doc
-from aobench.report import flags, temporal
+from aobench.report import flags, temporal, verdicts
 from aobench.report.build import Files, slug
 from aobench.report.decomposition import decomposition_blocks
 from aobench.report.figures import DEFAULT_FORMATS
+from aobench.report.flip import FlipCache, flip_caption
 from aobench.report.images import (
     ALBEDO_SRGB,
+    ALL_PANELS,
+    PAGE_CELL_PX,
+    PAGE_PANELS,
+    PANEL_NAMES,
     Cell,
     GridMaps,
     grid_image,
@@ -39,7 +44,7 @@ from aobench.report.images import (
     load_reference,
 )
 from aobench.report.load import RunFolder, View, load_run, machine_text
-from aobench.report.plots import sweep_figure, time_error_figure, timing_label
+from aobench.report.plots import overview_figure, sweep_figure, time_error_figure, timing_label
 from aobench.report.tables import Column, Table, format_value, signed
 from aobench.results import flip_map_file
 from aobench.timing import DEFAULT_MAX_REPEATS
@@ -56,11 +61,17 @@ SUMMARY_METRICS = (
     ("mae", "MAE", False),
     ("bias", "bias", True),
     ("mse_debiased", "MSE - ref. var.", False),
+    ("rmse_native", "RMSE native", False),
+    ("rmse_calibrated", "RMSE calibrated", False),
+    ("calibration_power", "power p", False),
     ("psnr", "PSNR (dB)", False),
     ("ssim", "SSIM", False),
     ("flip", "FLIP", False),
 )
 REGIONS = (("edges", "depth edges"), ("far", "far"), ("border", "screen border"))
+# Shown only where a row of the view has them: FLIP on request, the native and calibrated errors for the
+# methods they apply to (docs/metrics.md, "Metrics").
+OPTIONAL_METRICS = ("flip", "rmse_native", "rmse_calibrated", "calibration_power")
 
 
 def write_report(
@@ -70,17 +81,29 @@ def write_report(
     formats: tuple[str, ...] = DEFAULT_FORMATS,
     error_scale: str = "shared",
     progress=None,
+    paper: bool = False,
+    cost: str = "time",
+    mix_gpu_cpu: bool = False,
 ) -> Files:
     """Write the report of a run folder into ``out`` (default: the run folder); what was written.
 
     ``formats``: copies of every figure beside its own format (plots and grids SVG; png, svg, pdf);
     ``error_scale``: the image grids' error colour bars ``shared`` by every view, or ``per-view``;
-    ``progress``: called with one line per step (the CLI prints them on a terminal)."""
+    ``progress``: called with one line per step (the CLI prints them on a terminal); ``paper``: every
+    figure also as PDF and SVG one and two columns wide, beside the LaTeX tables, in report/paper/
+    (docs/reports.md, "Figures for a paper")."""
     if error_scale not in ERROR_SCALES:
         raise UserError(f"--error-scale: {error_scale!r}: expected one of {', '.join(ERROR_SCALES)}")
     run = load_run(run_dir)
+    # the leaderboard's cost axis and whether it ranks GPU and CPU-rasterizer rows together
+    # (aobench/report/verdicts.py; docs/reports.md, "Cost axes")
+    vars(run).update(cost_axis=cost, mix_gpu_cpu=mix_gpu_cpu)
     files = Files(
-        Path(out) if out is not None else run.path, missing=list(run.missing), formats=tuple(formats), progress=progress
+        Path(out) if out is not None else run.path,
+        missing=list(run.missing),
+        formats=tuple(formats),
+        progress=progress,
+        paper=paper,
     )
     files.say(f"read {len(run.table)} rows of {len(run.views())} views from {run.source}")
     blocks = run_blocks(run, files, error_scale)
@@ -130,13 +153,17 @@ def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> lis
     if busy:
         blocks.append(doc.Warning_(busy))
     analyses = [ViewAnalysis(run, view, metric) for view in run.views()]
-    blocks += leaderboard_blocks(run, files, analyses, metric)
+    # The answer first (docs/reports.md, "Layout"): the leaderboard and every view's time against
+    # error; then what the numbers mean (the AO definition, the reference's noise floor, the timing,
+    # its long table of wide intervals folded), each view, and the rest.
+    blocks += verdicts.leaderboard_blocks(run, files, analyses, metric)
+    sectioned = temporal.section_views(run, analyses)  # a camera path's first frame stands for its frames
+    blocks += overview_blocks(run, files, sectioned, metric)
     blocks += definition_blocks(run)
     blocks += reference_blocks(run, files)
     blocks += timing_blocks(run, files)
     if metric is None:
         blocks.append(doc.Text("No scored rows: nothing to tabulate or plot."))
-    sectioned = temporal.section_views(run, analyses)  # a camera path's first frame stands for its frames
     files.say(f"tables and image maps of {len(sectioned)} views")
     for a in sectioned:
         if metric is not None:
@@ -150,7 +177,38 @@ def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> lis
     blocks += decomposition_blocks(run, files)
     blocks += failure_blocks(run, files)
     # The top last: every file the report read has been read by now, so it can say which were damaged.
-    return head_blocks(run) + blocks
+    return [*head_blocks(run), doc.Contents(), *blocks]
+
+
+def overview_blocks(run: RunFolder, files: Files, analyses: list[ViewAnalysis], metric: str | None) -> list:
+    """Every view's time against error in one figure, under the leaderboard: the answer at a glance."""
+    views = [(a.view.title, a.by_method) for a in analyses if a.by_method]
+    if metric is None or not views:
+        return []
+    caption = (
+        f"Each view's settings (seeds averaged; markers, one shape per method) and each method's Pareto front "
+        f"(lines), median time against mean {metric} on log-log axes. {machine_caption(run)} Each view's own "
+        "figure, with intervals and every run, is in its section."
+    )
+    return [
+        doc.Heading(3, f"Time against {metric}, every view"),
+        files.later(
+            lambda: overview_figure(views, metric),
+            "overview__time_error",
+            caption,
+            f"time against {metric}, every view",
+            paper=lambda width: overview_figure(views, metric, width),
+        ),
+    ]
+
+
+def machine_caption(run: RunFolder) -> str:
+    """The machine and its load, which figure titles leave to the caption (docs/reports.md, "Figures")."""
+    m = run.manifest
+    return (
+        f"Timed on {machine_text(run.machine)}; 1-minute load average {flags._num(m.get('load_avg_before'))} before "
+        f"the run, {flags._num(m.get('load_avg_after'))} after."
+    )
 
 
 def head_blocks(run: RunFolder) -> list:
@@ -402,7 +460,8 @@ def timing_blocks(run: RunFolder, files: Files) -> list:
             {"half_width": f"±{w:.1%}"},
         )
     blocks.append(doc.Warning_(f"{len(wide)} timing(s) with a wide interval (listed below): read their ratios with care."))
-    blocks.append(files.table(t))
+    # Folded: one row per wide timing, which on a busy machine is most of them (docs/reports.md, "Layout").
+    blocks.append(doc.Details(f"The {len(wide)} row(s) with a wide interval", [files.table(t)]))
     return blocks
 
 
@@ -427,13 +486,14 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
     if a.curve is None:
         blocks.append(doc.Text(f"No speed-up: the view has no scored {an.PATH_TRACER} rows to give a curve."))
     else:
-        blocks.append(files.table(pareto_table(a, machine)))
-    blocks += [doc.Heading(3, "Equal time and equal error"), files.table(equal_time_table(run, a))]
-    equal_error = equal_error_table(run, a)
+        pareto = pareto_table(a, machine)
+        blocks.append(doc.Details(f"Speed-up of every Pareto setting ({len(pareto)} rows)", [files.table(pareto)]))
+    blocks += [doc.Heading(3, "Equal time and equal error"), files.table(verdicts.equal_time_table(run, a))]
+    equal_error = verdicts.equal_error_table(run, a)
     if equal_error is not None:
         blocks.append(files.table(equal_error))
     if regions is not None:
-        blocks.append(files.table(regions))
+        blocks.append(doc.Details("Where the best settings err: depth edges, far, screen border", [files.table(regions)]))
 
     scored = an.ok_rows(view_rows, metric)
     if len(scored):
@@ -442,17 +502,25 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
         def draw_time_error(view_rows=view_rows, title=title, a=a):
             return time_error_figure(view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method)
 
+        def paper_time_error(width, view_rows=view_rows, a=a):
+            return time_error_figure(view_rows, metric, "", machine, a.noise_floor, by_method=a.by_method, width=width)
+
         caption = (
             f"Every scored run of {scene}/{camera} (faint dots) and each setting, seeds averaged (markers, one shape "
             f"per method), on log-log axes: median time against {metric}, horizontal bars the 95% interval of the "
             "time; lines: each method's Pareto front over its settings (no other setting of it is both faster and "
-            f"better); dotted: the reference's noise floor. Machine: {machine}; renderer and clock per method in the "
-            "legend."
+            f"better); dotted: the reference's noise floor. {machine_caption(run)} Renderer and clock per method in "
+            "the legend."
         )
         blocks += [doc.Heading(3, "Time against error")]
         if mixed:
             blocks.append(doc.Warning_(mixed))
-        blocks.append(files.later(draw_time_error, f"time_error__{name}", caption, f"time against {metric}, {scene}/{camera}"))
+        blocks.append(
+            files.later(
+                draw_time_error, f"time_error__{name}", caption, f"time against {metric}, {scene}/{camera}",
+                paper=paper_time_error,
+            )
+        )  # fmt: skip
         files.plot_data(
             f"time_error__{name}",
             [
@@ -476,19 +544,26 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
         sweeps = an.sweeps(m_rows, metric, run.spec)
         if not sweeps:
             continue
-        title = f"{method} on {scene} / {camera}: {metric} against each swept parameter"
+        title = method  # the view is the section's, the machine the caption's
 
         def draw_sweeps(sweeps=sweeps, title=title):
             return sweep_figure(sweeps, metric, title, machine)
 
+        def paper_sweeps(width, sweeps=sweeps):
+            return sweep_figure(sweeps, metric, "", machine, width=width)
+
         params = ", ".join(s.parameter for s in sweeps)
         caption = (
-            f"{method}: {metric} against {params}; one line per setting of the other swept parameters (jitter or "
-            "noise mode...), the mean over seeds with the min-to-max band; dots: single runs."
+            f"{method} on {scene}/{camera}: {metric} against {params}; one line per setting of the other swept "
+            "parameters (jitter or noise mode...), the mean over seeds with the min-to-max band; dots: single runs. "
+            f"{machine_caption(run)}"
         )
         sweep_blocks.append(
-            files.later(draw_sweeps, f"sweep__{name}__{slug(method)}", caption, f"{method} sweeps, {scene}/{camera}")
-        )
+            files.later(
+                draw_sweeps, f"sweep__{name}__{slug(method)}", caption, f"{method} sweeps, {scene}/{camera}",
+                paper=paper_sweeps,
+            )
+        )  # fmt: skip
         files.plot_data(
             f"sweep__{name}__{slug(method)}",
             ["parameter", "line", "x", f"{metric}_mean", f"{metric}_min", f"{metric}_max", "seeds"],
@@ -500,7 +575,7 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
             ],
         )
     if sweep_blocks:
-        blocks += [doc.Heading(3, "Parameter and jitter sweeps"), *sweep_blocks]
+        blocks += [doc.Heading(3, "Parameter and jitter sweeps"), doc.Row(sweep_blocks)]  # side by side, wrapping
 
     blocks += image_blocks(run, files, a, picks, scale, machine)
     return blocks
@@ -553,7 +628,12 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
     """The summary table, the per-region table (None without region columns) and, per method, the
     best setting and the default row (for the image grid). Best: the lowest mean error over seeds."""
     view, view_rows, metric, curve = a.view, a.rows, a.metric, a.curve
-    metrics = [(k, h, s) for k, h, s in SUMMARY_METRICS if k in view_rows.columns]
+    # flip is computed on request (docs/metrics.md, "Metrics"): where no row has it, the grid shows it
+    metrics = [
+        (k, h, s)
+        for k, h, s in SUMMARY_METRICS
+        if k in view_rows.columns and (k not in OPTIONAL_METRICS or view_rows[k].notna().any())
+    ]
     name = slug(view.key)
     machine = machine_text(run.machine)
     limit = flags.rel_ci(run.spec)
@@ -562,6 +642,7 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
     columns += [
         Column("time_ms_median", "time (ms)", True),
         Column("time_ms_ci", "95% interval", True),
+        Column(verdicts.CORRECTED_TIME, "load-corrected (ms)", True),
         Column("time_ms_ci_low", "time 95% low (ms)", True),
         Column("time_ms_ci_high", "time 95% high (ms)", True),
         Column("time_ms_iqr", "IQR (ms)", True),
@@ -630,6 +711,7 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
             **{k: best.mean(k) for k, _, _ in metrics},
             "time_ms_median": best.time_ms,
             "time_ms_ci": best.relative_half_width,
+            verdicts.CORRECTED_TIME: best.median(verdicts.CORRECTED_TIME),
             "time_ms_ci_low": best.time_low,
             "time_ms_ci_high": best.time_high,
             "time_ms_iqr": best.mean("time_ms_iqr") if best.seeds > 1 else _float(best.row.get("time_ms_iqr")),
@@ -663,7 +745,36 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
         "machine", "params", "task_key", "speedup_kind", "speedup_low", "speedup_high", "time_ms_ci_low",
         "time_ms_ci_high", "cache_hit",
     }
+    if not any(math.isfinite(_float(r.get(verdicts.CORRECTED_TIME))) for r in summary.raw):
+        summary.hidden.add(verdicts.CORRECTED_TIME)  # a run folder from before load-corrected times
+    _renderers_in_caption(summary)
     return summary, regions, picks
+
+
+def _renderers_in_caption(summary: Table) -> None:
+    """The shown summary fits 1280 px (docs/reports.md, "Layout"): renderer and clock, the same for
+    most methods, are said once in the caption, and the IQR and a seed count every row shares are
+    left to the CSV, which keeps every column."""
+    by: dict[tuple, list[str]] = {}
+    for r in summary.raw:
+        if r.get("renderer") is not None or r.get("clock") is not None:
+            by.setdefault((r.get("renderer"), r.get("clock")), []).append(str(r["method"]))
+    summary.hidden |= {"renderer", "clock", "time_ms_iqr"}
+    if any(c.key == "psnr" for c in summary.columns) and any(c.key == "rmse" for c in summary.columns):
+        summary.hidden.add("psnr")
+        summary.caption += " PSNR (-20 log10 RMSE at data range 1, docs/metrics.md) and the IQR are in the CSV."
+    runs = [shown.get("runs", "") for shown in summary.shown]
+    if runs and all(" of " in r and r.split(" of ")[0] == r.split(" of ")[1] for r in runs):
+        summary.hidden.add("runs")
+        summary.caption += " Every run of every method was scored."
+    seeds = {r.get("seeds") for r in summary.raw}
+    if len(seeds) == 1 and None not in seeds:
+        summary.hidden.add("seeds")
+        summary.caption += f" Every row: {seeds.pop()} seed(s)."
+    if by:
+        summary.caption += " Renderer and clock: " + "; ".join(
+            f"{', '.join(methods)}: {renderer}, clock {clock}" for (renderer, clock), methods in by.items()
+        ) + "."
 
 
 def pareto_table(a: ViewAnalysis, machine: str) -> Table:
@@ -826,7 +937,9 @@ def prepare_grid(run: RunFolder, a: ViewAnalysis, picks: dict) -> GridMaps | Non
     cells, a.timings = _grid_cells(run, picks, a.metric, a.view.title)
     ref = run.reference_file(a.view)
     lost = f"the error maps of the image grid of {a.view.title}"
-    return grid_maps(load_reference(ref, run.on_damage(ref, lost)), cells)
+    maps = grid_maps(load_reference(ref, run.on_damage(ref, lost)), cells)
+    maps.flip_cache = FlipCache(run.path)  # FLIP of the rows shown whose score has none (aobench/report/flip.py)
+    return maps
 
 
 def image_blocks(run: RunFolder, files: Files, a: ViewAnalysis, picks: dict, scale, machine: str) -> list:
@@ -837,29 +950,43 @@ def image_blocks(run: RunFolder, files: Files, a: ViewAnalysis, picks: dict, sca
     timings = a.timings
     footer = (
         f"Pale green: background (not scored). Composite: constant albedo sRGB {ALBEDO_SRGB} x accessibility in linear "
-        f"light. Times: median ms on {machine}; " + "; ".join(timings)
-    )
+        "light. Times: median ms; " + "; ".join(timings)
+    )  # the machine is the caption's (docs/reports.md, "Figures")
     scale = scale or grid_scale([a.maps], shared=False)
-    maps, title, footer = a.maps, view.title, "\n".join(textwrap.wrap(footer, 150))
+    maps, title = a.maps, view.title
 
     def draw_grid():
-        return grid_image(maps, title, footer, scale)[0]
+        # The page's grid fits the text column; the full one (every panel, cells enlarged up to
+        # CELL_PX) is linked from it (docs/reports.md, "Figures").
+        page = grid_image(maps, title, footer, scale, PAGE_PANELS, fit_px=doc.TEXT_PX, cell_px=PAGE_CELL_PX)[0]
+        return page, grid_image(maps, title, footer, scale)[0]
+
+    def paper_grid(width):
+        return grid_image(maps, "", "", scale, PAGE_PANELS, fit_px=width)[0]
 
     name = slug(view.key)
     which = "shared by every view of this report" if scale.shared else "this view's own"
+    shown = ", ".join(PANEL_NAMES[i] for i in PAGE_PANELS)
     caption = (
-        f"Row 1: accessibility (reference, then each method at its best and its default setting; the orange square: "
-        f"the method's worst region). Row 2: signed error, method - reference (red: darker than the reference; blue: "
-        f"brighter), one symmetric colour bar of ±{scale.error_range:.3g}, {which}. Row 3: FLIP (Andersson et al. "
-        "2020) of the grey images, 0 to 1; its mean over hit pixels is the stored flip. Row 4: the worst region (the "
-        "window with the largest mean |error|) at native resolution, one block per pixel, the method left of the "
-        "reference. Row 5: the composite view, albedo x accessibility. Row 6: CIEDE2000 between the composites of "
-        "the method and of the reference (both decoded from sRGB to CIELAB)."
+        f"One row per image: the reference, then each method at its best and its default setting; columns: {shown} "
+        f"(the full grid, linked, adds {', '.join(PANEL_NAMES[i] for i in ALL_PANELS if i not in PAGE_PANELS)}). "
+        "Accessibility: the orange square marks the method's worst region. Signed error, method - reference (red: "
+        f"darker than the reference; blue: brighter), one symmetric colour bar of ±{scale.error_range:.3g}, {which}. "
+        "FLIP (Andersson et al. 2020) of the grey images, 0 to 1; its mean over hit pixels is the stored flip. Worst "
+        "region: the window with the largest mean |error| at native resolution, one block per pixel, the method left "
+        "of the reference. Composite: albedo x accessibility; CIEDE2000 between the composites of the method and of "
+        f"the reference (both decoded from sRGB to CIELAB). {machine_caption(run)}"
     )
     if a.maps.reference is None:
         where = "damaged in" if _absent(run, run.reference_file(view)) == "damaged" else "missing from"
         caption += f" The reference image is {where} the run folder: no error maps."
-    return [doc.Heading(3, "Images"), files.later(draw_grid, f"grid__{name}", caption, f"image grid, {scene}/{camera}", pinned=True)]
+    else:
+        caption += flip_caption(a.maps.columns[1:])
+    grid = files.later(
+        draw_grid, f"grid__{name}", caption, f"image grid, {scene}/{camera}", pinned=True, companion=f"grid_full__{name}",
+        paper=paper_grid,
+    )  # fmt: skip
+    return [doc.Heading(3, "Images"), grid]
 
 
 # ---------------------------------------------------------------------------------------------------

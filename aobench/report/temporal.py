@@ -10,6 +10,7 @@ through aobench/results and the run folder's images only.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 from aobench.report import chart
 from aobench.report import document as doc
 from aobench.report.build import Files, slug
+from aobench.report.document import TEXT_PX
 from aobench.report.figures import SavedFigure
 from aobench.report.images import load_accessibility, load_reference, srgb_encode, symmetric_range
 from aobench.report.load import RunFolder
@@ -110,12 +112,18 @@ def temporal_blocks(run: RunFolder, files: Files) -> list:
     claim = claim_table(rows)
     if claim is not None:
         blocks += [files.table(claim), doc.Items(claim_answer(rows))]
+    flicker = flicker_error_figure(rows)
+    flicker.svg()  # places the labels, counting those left out
+    thinned = sum(ax.thinned for ax in flicker.axes)
     blocks.append(
         files.figure(
-            flicker_error_figure(rows),
+            flicker,
             "temporal_flicker_error",
-            "Flicker against the mean RMSE over each path, one marker per setting.",
+            "Flicker against the mean RMSE over each path, one marker per setting (log axes where the values span "
+            "a decade), each labelled with its path where the label has room"
+            + (f" ({thinned} label(s) left out where they would cover another; the table above has every value)." if thinned else "."),
             "flicker against error",
+            paper=lambda width: flicker_error_figure(rows, width),
         )
     )
     for (scene, path), group in _by_path(rows).items():
@@ -126,8 +134,10 @@ def temporal_blocks(run: RunFolder, files: Files) -> list:
                 over_frames_figure(group),
                 f"temporal__{name}",
                 f"{scene}/{path}: RMSE per frame (left; with a temporal pass, the error after k frames of "
-                "accumulation) and flicker per pair of frames (right; dotted: the reference's own).",
+                "accumulation) and flicker per pair of frames (right; dotted: the reference's own); log axes where "
+                "the values span a decade.",
                 f"error and flicker against frame, {scene}/{path}",
+                paper=functools.partial(over_frames_figure, group),
             )
         )
         pick = _shown_setting(group)
@@ -277,8 +287,11 @@ def _compare(a: float, b: float) -> str:
 # ---------------------------------------------------------------------------------------------------
 
 
-def over_frames_figure(group: list[dict]):
-    fig, (left, right) = chart.panels(8.6 * DPI, 3.4 * DPI, 2)
+def over_frames_figure(group: list[dict], width: float | None = None):
+    width = width or 8.6 * DPI
+    fig, (left, right) = chart.panels(width, min(3.4 * DPI, 0.5 * width), 2)
+    left.auto_log(x=False, y=True)
+    right.auto_log(x=False, y=True)
     for i, r in enumerate(group):
         colour, marker = PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]
         start = int(r["first_frame"])
@@ -294,12 +307,20 @@ def over_frames_figure(group: list[dict]):
     return fig
 
 
-def flicker_error_figure(rows: list[dict]):
-    fig, (ax,) = chart.panels(6.4 * DPI, 4.2 * DPI)
+def flicker_error_figure(rows: list[dict], width: float | None = None):
+    """Flicker against the mean RMSE, one marker per setting and path; each point labelled with its
+    path where the label fits beside it without covering another label or point and inside the axes
+    (aobench.report.chart.place_labels; ``ax.thinned`` counts those left out); log axes where the
+    values span a decade."""
+    width = width or 6.4 * DPI
+    fig, (ax,) = chart.panels(width, min(4.2 * DPI, 0.7 * width))
+    ax.auto_log()
     labels = list(dict.fromkeys(_label(r) for r in rows))
     for r in rows:
         i = labels.index(_label(r))
         ax.scatter([r["rmse_mean"]], [r["flicker"]], PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)], 4.0)
+    # Labels after every marker, so none is placed over a point drawn later.
+    for r in rows:
         ax.note(r["rmse_mean"], r["flicker"], f"{r['scene']}/{r['path']}")
     for i, label in enumerate(labels):
         ax.legend_entries.append(chart.LegendEntry(label, PALETTE[i % len(PALETTE)], MARKERS[i % len(MARKERS)]))
@@ -357,18 +378,18 @@ def _spaced(frames: list) -> list:
     return [frames[i] for i in dict.fromkeys(picks.tolist())]
 
 
-def _grey(a: np.ndarray) -> np.ndarray:
-    """Accessibility as sRGB grey (linear light), background black, ZOOM x ZOOM pixels each."""
+def _grey(a: np.ndarray, zoom: int = ZOOM) -> np.ndarray:
+    """Accessibility as sRGB grey (linear light), background black, zoom x zoom pixels each."""
     v = np.where(np.isfinite(a), np.clip(a, 0, 1), 0.0)
     g = np.round(srgb_encode(v) * 255).astype(np.uint8)
-    return np.repeat(np.repeat(np.stack([g] * 3, axis=-1), ZOOM, axis=0), ZOOM, axis=1)
+    return np.repeat(np.repeat(np.stack([g] * 3, axis=-1), zoom, axis=0), zoom, axis=1)
 
 
-def _error_rgb(error: np.ndarray, scale: float) -> np.ndarray:
+def _error_rgb(error: np.ndarray, scale: float, zoom: int = ZOOM) -> np.ndarray:
     from aobench.report.raster import colour_mapped
 
     rgb = colour_mapped(error, "RdBu", -scale, scale, "#000000")
-    return np.repeat(np.repeat(rgb, ZOOM, axis=0), ZOOM, axis=1)
+    return np.repeat(np.repeat(rgb, zoom, axis=0), zoom, axis=1)
 
 
 def strip_pixels(frames: list) -> np.ndarray:
@@ -378,11 +399,13 @@ def strip_pixels(frames: list) -> np.ndarray:
     scale = symmetric_range(errors) or 1e-3
     gap = 4
     h, w = shown[0][1].shape
-    tiles_h, tiles_w = h * ZOOM, w * ZOOM
+    # ZOOM where the strip fits the page's text column (docs/reports.md, "Layout"), else one pixel a pixel
+    zoom = ZOOM if len(shown) * (w * ZOOM + gap) - gap <= TEXT_PX else 1
+    tiles_h, tiles_w = h * zoom, w * zoom
     out = np.full((3 * tiles_h + 2 * gap, len(shown) * tiles_w + (len(shown) - 1) * gap, 3), 255, np.uint8)
     for j, ((_, a, ref, _m), e) in enumerate(zip(shown, errors, strict=True)):
         x = j * (tiles_w + gap)
-        for i, tile in enumerate((_grey(ref), _grey(a), _error_rgb(e, scale))):
+        for i, tile in enumerate((_grey(ref, zoom), _grey(a, zoom), _error_rgb(e, scale, zoom))):
             y = i * (tiles_h + gap)
             out[y : y + tiles_h, x : x + tiles_w] = tile
     return out

@@ -19,14 +19,15 @@ from aobench.report.build import Files
 from aobench.report.plots import DPI, PALETTE
 from aobench.report.tables import Column, Table
 from aobench.results import layout
-from aobench.results.folder import read_tune_manifest
+from aobench.results.folder import read_tune_manifest, resolve_run_folder
 
 
 def report_tuning(folder: str | Path) -> Files:
-    """Write report.md and report.html into the study's output folder."""
+    """Write report.md and report.html into the study's output folder (``tune-<method>/`` or its
+    ``latest``: the latest study in it, docs/tuning.md, "Output")."""
     import pandas as pd
 
-    folder = Path(folder)
+    folder = resolve_run_folder(folder, layout.TUNE_MANIFEST)
     try:
         manifest = read_tune_manifest(folder)
         importances = json.loads((folder / layout.TUNE_IMPORTANCES).read_text())
@@ -99,6 +100,7 @@ def _best_table(best, objective: str) -> Table:
 
 def _train_test(ok, objective: str):
     fig, (ax,) = chart.panels(4.6 * DPI, 4.0 * DPI)
+    ax.auto_log()  # errors spanning a decade on log axes (docs/reports.md, "Figures")
     feasible = ok[ok["feasible"].astype(bool)]
     over = ok[~ok["feasible"].astype(bool)]
     ax.scatter(feasible["train_error"], feasible["test_error"], PALETTE[0], "o", 3.0, label="within budget")
@@ -114,6 +116,7 @@ def _train_test(ok, objective: str):
 
 def _history(trials, objective: str, budgets):
     fig, (ax,) = chart.panels(5.6 * DPI, 3.4 * DPI)
+    ax.auto_log(x=False, y=True)
     ok = trials[trials["status"] == "ok"]
     ax.scatter(ok["trial"], ok["train_error"], PALETTE[0], "o", 2.5, label="trial")
     best, xs, ys = math.inf, [], []
@@ -134,6 +137,7 @@ def _history(trials, objective: str, budgets):
 
 def _front(ok, front, objective: str, budgets):
     fig, (ax,) = chart.panels(5.6 * DPI, 3.6 * DPI)
+    ax.auto_log()  # time and error on log axes where they span a decade, as the run report's time against error
     ax.scatter(ok["time_ms"], ok["test_error"], "#b3b3b3", "o", 2.5, label="trial")
     ax.line(front["time_ms"], front["test_error"], PALETTE[0], marker="o", radius=3.0, label="Pareto front")
     for b in budgets:

@@ -53,7 +53,13 @@ RUN_COLUMNS = {
     "time_ms_ci_high": "float64",
     "times_ms": "list",
     "repeats": "Int64",
-    "calibration_ms": "float64",  # the calibration kernel just before the task (aobench/timing.py)
+    "calibration_ms": "float64",  # the calibration reading the task was timed with (aobench/timing.py)
+    "calibration_age_s": "float64",  # how long before the timed runs that reading was taken
+    "calibration_cost_ms": "float64",  # the kernel time this task spent (0 when it reused a reading)
+    "calibration_quiet_ms": "float64",  # the machine's quiet reading of the kernel, which corrects the times below
+    "time_ms_corrected": "float64",  # time_ms_median x calibration_quiet_ms / calibration_ms (docs/timing.md)
+    "time_ms_corrected_ci_low": "float64",  # the median's interval, scaled alike
+    "time_ms_corrected_ci_high": "float64",
     "load_avg": "float64",  # the 1-minute load average just before the task
     "method_time_ms": "float64",  # the method alone, median (= time_ms_median without post passes)
     "post_time_ms": "float64",  # the post passes alone, median (0 without)
@@ -64,6 +70,15 @@ RUN_COLUMNS = {
     "node": "object",  # the worker's node: "local", or the Ray node id
     "host": "object",  # the worker's host name
     "machine": "object",  # the worker's CPU, cores, OS and Python as JSON (aobench/provenance.py)
+    # counted cost of the method's own pass, machine-independent (aobench/cost.py; docs/timing.md, "Counted cost")
+    "fetches_px_mean": "float64",  # texture fetches per hit pixel, every sampler, mean
+    "fetches_px_max": "float64",  # and the largest of any hit pixel
+    "fetches_px_depth": "float64",  # fetches of the view_depth texture per hit pixel, mean
+    "fetches_px_normal": "float64",  # fetches of the view_normal texture per hit pixel, mean
+    "fetches_px_textures": "object",  # every sampler's mean per hit pixel as JSON {"u_view_depth": 65.0, ...}
+    "shader_instructions": "float64",  # SPIR-V instructions in the shader's functions
+    "shader_instructions_how": "object",  # how they were counted: "spirv-opt -O" or "glslang"
+    "cost_note": "object",  # why a cost column is NaN (None when none is)
 }
 BOOKKEEPING_COLUMNS = {
     "status": "object",

@@ -8,14 +8,15 @@ last line cut off by the kill.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
 from aobench.errors import UserError
 from aobench.fileio import atomic_write, writing
 from aobench.results.contract import MANIFEST_KIND, SCHEMA_VERSION, paths_arrow, results_arrow, tidy_table
-from aobench.results.layout import MANIFEST, PATHS, RESULTS, ROWS, TUNE_KIND, TUNE_MANIFEST, TUNE_SCHEMA_VERSION
-from aobench.results.migrate import can_migrate, migrate_manifest, migrate_rows
+from aobench.results.layout import LATEST, MANIFEST, PATHS, RESULTS, ROWS, TUNE_KIND, TUNE_MANIFEST, TUNE_SCHEMA_VERSION
+from aobench.results.migrate import can_migrate, migrate_manifest, migrate_rows, with_contract_columns
 
 
 def check_kind(document: Any, where: str | Path, kind: str, what: str) -> dict[str, Any]:
@@ -25,6 +26,88 @@ def check_kind(document: Any, where: str | Path, kind: str, what: str) -> dict[s
         found = document.get("kind") if isinstance(document, dict) else type(document).__name__
         raise UserError(f"{where}: not {what} (kind {found!r}, expected {kind!r})")
     return document
+
+
+def write_latest(folder: Path, name: str) -> Path:
+    """Point ``<folder>/latest`` at ``<folder>/<name>`` (a run folder, a tuning study's folder), replacing
+    the pointer atomically: a relative symbolic link (``cd results/default/latest`` works, and moving the
+    output folder keeps it), or, where the file system or the system's rights make no links (Windows
+    without developer mode, some network and FUSE mounts), a file of one line, the name
+    (docs/experiments.md, "The latest run"). A UserError naming the pointer when it cannot be written."""
+    folder = Path(folder)
+    link = folder / LATEST
+    if link.is_dir() and not link.is_symlink():
+        raise UserError(f"{link}: a folder, not aobench's pointer to the latest run; remove or rename it")
+    tmp = folder / f".{LATEST}.{os.getpid()}.tmp"
+    try:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        os.symlink(name, tmp)
+    except (OSError, NotImplementedError):  # no links here: the one-line file every system can write
+        atomic_write(link, lambda fh: fh.write(f"{name}\n".encode()))
+        return link
+    try:
+        os.replace(tmp, link)  # a link or a file of an earlier pointer replaced, never written through
+    except OSError as exc:
+        os.unlink(tmp)
+        raise UserError(f"{link}: cannot update the pointer to the latest run ({exc})") from None
+    return link
+
+
+def read_latest(folder: Path, marker: str = MANIFEST) -> Path | None:
+    """The folder ``<folder>/latest`` names when it holds ``marker`` (a run's manifest.json, a study's
+    tune.json); else the newest such sub-folder (the pointer lost, stale, or from before pointers were
+    written: run ids begin with their UTC start time, so the newest sorts last); None when there is none."""
+    folder = Path(folder)
+    link = folder / LATEST
+    name = None
+    if link.is_symlink():
+        name = os.readlink(link)
+    elif link.is_file():
+        try:
+            name = link.read_text(errors="replace").strip()
+        except OSError:
+            name = None
+    if name and "/" not in name and "\\" not in name and name not in (".", "..") and (folder / name / marker).is_file():
+        return folder / name
+    found = [p for p in _sub_folders(folder) if p.name != LATEST and (p / marker).is_file()]
+    return max(found, key=lambda p: (p.name[:15], _mtime(p / marker), p.name)) if found else None
+
+
+def _sub_folders(folder: Path) -> list[Path]:
+    try:
+        return [p for p in folder.iterdir() if p.is_dir() and not p.is_symlink()]
+    except OSError:
+        return []
+
+
+def _mtime(path: Path) -> float:
+    try:
+        return path.stat().st_mtime
+    except OSError:
+        return 0.0
+
+
+def run_folders(folder: Path, marker: str = MANIFEST) -> list[Path]:
+    """The run folders (``marker``: or the studies) directly in ``folder``, an experiment's output
+    ``<output>/<experiment>/``, oldest first; the ``latest`` pointer is none of them."""
+    found = [p for p in _sub_folders(Path(folder)) if p.name != LATEST and (p / marker).is_file()]
+    return sorted(found, key=lambda p: (p.name[:15], _mtime(p / marker), p.name))
+
+
+def resolve_run_folder(path: str | Path, marker: str = MANIFEST) -> Path:
+    """The run folder ``path`` names: itself when it holds ``marker`` (manifest.json; tune.json for a
+    study); ``<experiment folder>/latest`` or the experiment folder itself (``results/default``): the
+    latest run in it (:func:`read_latest`); anything else unchanged, for the reader to refuse in its words
+    (docs/experiments.md, "The latest run")."""
+    path = Path(path)
+    if path.name == LATEST and (path.is_symlink() or path.is_file()):
+        return read_latest(path.parent, marker) or path
+    if not path.is_dir() or (path / marker).exists():
+        return path
+    return read_latest(path, marker) or path
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -48,7 +131,10 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
     if manifest_file.exists() and not manifest_file.is_file():
         raise UserError(f"{manifest_file}: cannot read the manifest (a folder, not a file)")
     if not manifest_file.is_file():
-        raise UserError(f"{path}: not an aobench run folder (no {MANIFEST})")
+        raise UserError(
+            f"{path}: not an aobench run folder (no {MANIFEST}) and holds none; give "
+            "results/<experiment>/<run-id>/, or results/<experiment>/ for its latest run"
+        )
     try:
         manifest = json.loads(manifest_file.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -170,6 +256,8 @@ def read_results(run_dir: Path, metrics: tuple[str, ...]) -> tuple[Any, str, lis
             if old:
                 table = tidy_table(migrate_rows(_records(table), version, SCHEMA_VERSION), metrics)
                 notes.append(f"a run folder of schema version {version}, read as version {SCHEMA_VERSION}")
+            else:  # columns the contract added since the folder was written read as missing
+                table = with_contract_columns(table, metrics)
             return table, RESULTS, missing, notes
     elif parquet.exists():  # a folder (or a device) where the table should be
         missing.append(f"{RESULTS}{UNREADABLE}(a folder, not a file)")

@@ -93,6 +93,32 @@ def migrate_manifest(manifest: dict[str, Any], rows: list[Row], target: int) -> 
     return {**manifest, "migrated_from": version}
 
 
+def with_contract_columns(table, metrics: tuple[str, ...]):
+    """``table`` (a results.parquet of this schema version) with every fixed column of the contract it
+    lacks added as missing: a column is added within a version (the calibration's
+    ``time_ms_corrected``, docs/timing.md, "Load-corrected time") and never renamed or given another
+    meaning, so a folder written before it existed reads with NaN, None or an empty list there, never
+    a made-up value and never a KeyError (the rows.jsonl path gets the same from tidy_table)."""
+    import pandas as pd
+
+    from aobench.results.contract import column_dtypes
+
+    missing = {c: d for c, d in column_dtypes(metrics).items() if c not in table.columns}
+    if not missing:
+        return table
+    table = table.copy()
+    for column, dtype in missing.items():
+        if dtype in ("list", "strings"):
+            table[column] = [[] for _ in range(len(table))]
+        elif dtype == "object":
+            table[column] = pd.Series([None] * len(table), index=table.index, dtype=object)
+        elif dtype == "float64":
+            table[column] = pd.Series(float("nan"), index=table.index, dtype="float64")
+        else:  # Int64, boolean: pandas' own missing value
+            table[column] = pd.Series(pd.NA, index=table.index, dtype=dtype)
+    return table
+
+
 def can_migrate(version: Any, target: int) -> bool:
     """Whether a folder of schema ``version`` can be read as ``target``: an older version with a step
     for each version between (a newer one is refused: its meaning is not known here)."""

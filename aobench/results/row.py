@@ -54,6 +54,12 @@ class ResultRow:
     times_ms: list[float] = field(default_factory=list)
     repeats: int | None = None
     calibration_ms: float = math.nan
+    calibration_age_s: float = math.nan
+    calibration_cost_ms: float = math.nan
+    calibration_quiet_ms: float = math.nan
+    time_ms_corrected: float = math.nan
+    time_ms_corrected_ci_low: float = math.nan
+    time_ms_corrected_ci_high: float = math.nan
     load_avg: float = math.nan
     method_time_ms: float = math.nan
     post_time_ms: float = math.nan
@@ -64,6 +70,14 @@ class ResultRow:
     node: str | None = None
     host: str | None = None
     machine: str | None = None
+    fetches_px_mean: float = math.nan
+    fetches_px_max: float = math.nan
+    fetches_px_depth: float = math.nan
+    fetches_px_normal: float = math.nan
+    fetches_px_textures: str | None = None
+    shader_instructions: float = math.nan
+    shader_instructions_how: str | None = None
+    cost_note: str | None = None
     # the score and parameter columns
     scores: dict[str, Any] = field(default_factory=dict)
     param_values: dict[str, Any] = field(default_factory=dict)

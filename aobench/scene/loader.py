@@ -77,9 +77,10 @@ class Scene:
             for cam in frames:
                 if cam.name == name:
                     return cam
-        raise ConfigError(
-            f"{self.path or self.name}: no camera named {name!r} (cameras: {[c.name for c in self.cameras]})"
-        )
+        from aobench.suggest import did_you_mean
+
+        hint = did_you_mean(name, [c.name for c in self.cameras], what="its cameras")
+        raise ConfigError(f"{self.path or self.name}: no camera named {name!r}{hint}")
 
     def frames(self, name: str) -> tuple[Camera, ...]:
         """Every frame of the named camera in order: a path's frames, or the fixed camera alone."""
@@ -149,7 +150,7 @@ def parse_yaml(path: Path, model: type[ModelT]) -> tuple[ModelT, bytes]:
         # The node tree (for the bad key's line) only for a message: parsing the text a second time
         # was half of a cached rerun's time in YAML.
         root = yaml.compose(text, Loader=YamlLoader)
-        raise ConfigError(_validation_message(str(path), exc, data, root)) from None
+        raise ConfigError(_validation_message(str(path), exc, data, root, model)) from None
 
 
 # ---------------------------------------------------------------- geometry
@@ -351,7 +352,7 @@ def scene_from_dict(data: dict, base_dir: Path | None = None) -> Scene:
     try:
         spec = schema.SceneFile.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_validation_message("<scene>", exc, data, None)) from None
+        raise ConfigError(_validation_message("<scene>", exc, data, None, schema.SceneFile)) from None
     fake = (base_dir / "inline.yaml") if base_dir else None
     # the validated spec (plain Python numbers) keys the content hash
     return build_scene(spec, fake, spec.model_dump_json().encode())

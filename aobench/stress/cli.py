@@ -1,9 +1,9 @@
 """The ``aobench stress`` verb: ``add_parser(subparsers)`` adds it to aobench's command line.
 
-Exit code 0 when every row is sane (no NaN, inf or out-of-[0, 1] value on a hit pixel, and every
-method ran); 1 when one is not, or on a user error (an unknown method, a bad --out). Rows that are
-sane but miss their error threshold are findings, reported in the table and the stability summary
-(a naive method may legitimately not survive a stressor), not failures of the run.
+Exit code (docs/stress.md, "Exit codes"): 0 when every row passed; 1 when a row is not sane (a NaN,
+inf or out-of-[0, 1] value on a hit pixel, or the method raised or timed out), or on a user error (an
+unknown method, a bad --out); EXIT_FAILED_STRESSORS when every row is sane but some miss their error
+threshold, so a script or CI notices a stressor that a method does not survive.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from aobench.errors import UserError
 from aobench.fileio import check_output_dir
 
 DEFAULT_OUT = Path("results/stress")
+EXIT_FAILED_STRESSORS = 3  # as `aobench run` with failed rows: the suite ran, but a stressor failed
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -26,7 +27,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Run every stressor (depth precision, scale and offset, radius extremes, grazing angles, "
         "degenerate triangles and normals, NaN and infinite texels, resolutions) and the invariance checks against "
         "every registered method. Exit code 1 when a method outputs NaN, inf or values outside [0, 1] on a hit pixel "
-        "or raises.",
+        f"or raises; {EXIT_FAILED_STRESSORS} when every output is sane but a stressor fails its threshold; 0 when "
+        "every row passed.",
     )
     p.add_argument(
         "--methods",
@@ -75,7 +77,7 @@ def cmd_stress(args: argparse.Namespace) -> int:
         raise UserError("--methods names no method (give comma-separated names, e.g. hbao,ssao)")
     stressors = None if args.stressors is None else [s.strip() for s in args.stressors.split(",") if s.strip()]
     if stressors is not None and not stressors:
-        raise UserError(f"--stressors names no stressor (known: {', '.join(STRESSOR_NAMES)})")
+        raise UserError(f"--stressors names no stressor (the stressors are: {', '.join(STRESSOR_NAMES)})")
     args.plugin_path = plugin_paths(args.plugin_path)  # the options' text: an empty one is refused
     args.out = check_output_dir(args.out, "--out")
     tty = sys.stderr.isatty() and not args.json
@@ -110,4 +112,6 @@ def cmd_stress(args: argparse.Namespace) -> int:
             f"{len(rows)} rows, {len(rows) - len(failed)} passed, {len(insane)} not sane, "
             f"{doc['wall_s']:.1f} s; wrote {', '.join(str(p) for p in written.values())}"
         )
-    return 1 if insane else 0
+    if insane:
+        return 1
+    return EXIT_FAILED_STRESSORS if any(not r["passed"] for r in rows) else 0

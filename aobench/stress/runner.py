@@ -8,6 +8,7 @@ machine, the renderer, the package versions, the thresholds, the stressors and t
 from __future__ import annotations
 
 import math
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -91,6 +92,7 @@ class _Runner:
         self.errors: dict[tuple[str, str, str], float | None] = {}
         self.needed: set[tuple[str, str]] = set()
         self.mitsuba_used = False
+        self.offsets: list[tuple[str, float, float]] = []  # (scene, R, ray offset over R) of references past the bound
 
     # ---------------------------------------------------------------- shared inputs
 
@@ -101,13 +103,39 @@ class _Runner:
         return self.gbuffers[key]
 
     def reference(self, view: View, definition: AODefinition):
+        import warnings
+
         from aobench.reference import trace_reference
+        from aobench.reference.integrator import OFFSET_WARNING, RayOffsetWarning
 
         key = (view.scene.content_hash, view.camera, definition)
         if key not in self.references:
             self.mitsuba_used = True
-            self.references[key] = trace_reference(view.scene, view.camera, definition, target_stderr=REFERENCE_STDERR)
+            # The suite's own cameras and radii are chosen to stress: a reference whose ray offset is a
+            # noticeable part of a tiny R is expected there, so it is said once in the suite's words,
+            # not as the reference's advice to move a camera the user never placed.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RayOffsetWarning)
+                ref = trace_reference(view.scene, view.camera, definition, target_stderr=REFERENCE_STDERR)
+            self.references[key] = ref
+            if ref.max_offset_over_r > OFFSET_WARNING:
+                self.offsets.append((view.scene.name, definition.radius, ref.max_offset_over_r))
         return self.references[key]
+
+    def offset_note(self) -> str | None:
+        """One line on the references whose AO ray offset exceeded OFFSET_WARNING of R (the smallest radii
+        of the suite), or None (docs/stress.md, "Stress suite")."""
+        from aobench.reference.integrator import OFFSET_WARNING
+
+        if not self.offsets:
+            return None
+        worst = max(self.offsets, key=lambda o: o[2])
+        radii = sorted({r for _, r, _ in self.offsets})
+        return (
+            f"aobench: warning: stress: at the {len(radii)} smallest radii (R = {radii[0]:.3g} to "
+            f"{radii[-1]:.3g}) the reference's AO rays start up to {worst[2]:.2g} R off the surface "
+            f"(above {OFFSET_WARNING:g} R), so it misses geometry that close; their rows are judged against it"
+        )
 
     # ---------------------------------------------------------------- one case
 
@@ -361,13 +389,19 @@ def run_stress(
         stressors = tuple(stressors)
         unknown = sorted(set(stressors) - set(STRESSOR_NAMES))
         if unknown:
-            raise UserError(f"unknown stressors {unknown} (known: {list(STRESSOR_NAMES)})")
+            from aobench.suggest import did_you_mean
+
+            hint = did_you_mean(unknown[0], STRESSOR_NAMES, what="the stressors are")
+            raise UserError(f"--stressors: unknown stressor {unknown[0]!r}{hint}")
     classes, broken = select_methods(methods, plugin_paths)
     ctx = ctx if ctx is not None else shared_gl_context()
     t0 = time.perf_counter()
     cases = build_cases(quick, stressors)
     runner = _Runner(ctx, classes, progress)
     rows = runner.run(cases)
+    note = runner.offset_note()
+    if note is not None:
+        print(note, file=sys.stderr)
     variant = None
     if runner.mitsuba_used:
         from aobench.runtime import select_mitsuba_variant

@@ -19,6 +19,7 @@ from aobench.errors import ConfigError, ParamError
 from aobench.experiment.plan import SearchRange
 from aobench.methods.api import Method
 from aobench.methods.params import Param
+from aobench.suggest import did_you_mean
 
 LOG_RATIO = 100.0  # a range whose high / low reaches two decades is searched on a log scale
 
@@ -34,7 +35,9 @@ def default_excluded(p: Param) -> str | None:
     return None
 
 
-def search_space(cls: type[Method], asked: list[str] | dict[str, Any] | None, fixed: dict[str, Any], where: str) -> dict:
+def search_space(
+    cls: type[Method], asked: list[str] | dict[str, Any] | None, fixed: dict[str, Any], where: str
+) -> dict:
     """Optuna distributions by parameter name; ``where`` (file: tune.params) leads every error."""
     declared = {p.name: p for p in cls.params}
     if asked is None:
@@ -45,7 +48,9 @@ def search_space(cls: type[Method], asked: list[str] | dict[str, Any] | None, fi
     for name, spec in wanted.items():
         key = f"{where}.{name}"
         if name not in declared:
-            raise ConfigError(f"{key}: method {cls.name!r} has no parameter {name!r} (parameters: {sorted(declared)})")
+            raise ConfigError(
+                f"{key}: method {cls.name!r} has no parameter {name!r}{did_you_mean(name, declared, what='its parameters')}"
+            )
         if name in fixed:
             raise ConfigError(f"{key}: the experiment's methods entry fixes {name!r}; search it or fix it, not both")
         space[name] = _distribution(cls.name, declared[name], spec, key)

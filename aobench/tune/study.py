@@ -20,10 +20,11 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from aobench.errors import ConfigError
+from aobench.errors import ConfigError, UserError
 from aobench.fileio import atomic_write, check_output_dir
 from aobench.results import layout
 from aobench.tune.space import contains, describe, search_space
@@ -58,11 +59,19 @@ def run_study(
 ) -> TuneResult:
     """Tune ``method`` as the experiment's ``tune:`` section says; ``budgets_ms`` and ``trials``
     override it. ``output`` overrides the experiment's output folder (its store), as ``aobench run
-    --out`` does. Writes the study's folder ``out`` (default ``<output>/<experiment>/tune-<method>``),
-    without its report: :func:`aobench.tune.tune` and ``aobench tune`` ask for that."""
+    --out`` does. Writes the study's folder ``out`` (refused when it holds a study already), by default a
+    new folder ``<output>/<experiment>/tune-<method>/<study-id>/`` that ``tune-<method>/latest`` then
+    names (docs/tuning.md, "Output"), without its report: :func:`aobench.tune.tune` and ``aobench tune`` ask for that."""
     from aobench.experiment.execute.executor import make_executor
     from aobench.experiment.plan import SplitSpec, load_experiment, make_plan
-    from aobench.experiment.record.output_folder import RunInterrupted, Stop, output_lock, stop_on_sigterm
+    from aobench.experiment.record.output_folder import (
+        RunInterrupted,
+        Stop,
+        new_folder,
+        output_lock,
+        point_latest,
+        stop_on_sigterm,
+    )
     from aobench.methods import discover
     from aobench.metrics import METRIC_COLUMNS
 
@@ -79,11 +88,21 @@ def run_study(
     cls = _method(discover(plan.plugin_paths), method, label)
     fixed = _fixed(spec, method, label)
     space = search_space(cls, settings.params, fixed, f"{label}: tune.params")
-    if settings.objective in METRIC_COLUMNS and settings.objective not in plan.metrics:
+    if settings.objective in METRIC_COLUMNS and (
+        settings.objective not in plan.metrics or settings.objective in plan.skipped_metrics
+    ):  # flip is computed only where metrics: names it (docs/metrics.md, "Metrics")
         raise ConfigError(f"{label}: tune.objective: {settings.objective!r} is not among the experiment's metrics")
     train, test = split_views(plan.views, settings, label)
-    folder = Path(out) if out is not None else plan.output / plan.name / f"tune-{method}"
-    check_output_dir(folder, "--out")
+    # each study a new folder, as each run is (docs/tuning.md, "Output"); a named --out is that folder,
+    # refused when it holds a study already rather than overwritten
+    studies = plan.output / plan.name / f"tune-{method}"
+    check_output_dir(Path(out) if out is not None else studies, "--out")
+    if out is not None and (Path(out) / layout.TUNE_MANIFEST).exists():
+        raise UserError(
+            f"--out: {out} holds a tuning study already ({layout.TUNE_MANIFEST}); give another folder, or leave "
+            f"--out out to write a new study folder under {studies}"
+        )
+    started = datetime.now(timezone.utc)
 
     t0 = time.perf_counter()
     with output_lock(plan.output), stop_on_sigterm():
@@ -128,12 +147,17 @@ def run_study(
         "machine": plan.environment["machine"],
         "wall_time_s": wall,
     }
-    return _write(folder, manifest, space, records, defaults, study, budgets)
+    if out is not None:
+        folder = Path(out)
+    else:
+        manifest["study_id"], folder = new_folder(plan.output, studies, started)
+    result = _write(folder, manifest, space, records, defaults, study, budgets)
+    if out is None:  # <output>/<experiment>/tune-<method>/latest names the study just written
+        point_latest(folder)
+    return result
 
 
 def _method(registry, name: str, label: str) -> type:
-    from aobench.errors import UserError
-
     try:
         cls = registry.get(name)
     except UserError as exc:

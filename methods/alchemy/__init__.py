@@ -38,6 +38,9 @@ class AlchemyMethod(GLScreenMethod):
     paper = "McGuire, Osman, Bukowski and Hennessy, The Alchemy screen-space ambient obscurance algorithm, HPG 2011"
     channels = ("view_depth", "view_normal")
     shader = "alchemy.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): disk samples per pixel, and the
+    # seed of the rotation
+    sample_params = ("samples", "seed")
     params = (
         Param("samples", int, 12, "disk samples per pixel (s)", range=(1, 256)),
         Param(

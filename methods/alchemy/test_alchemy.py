@@ -62,7 +62,7 @@ def test_error_falls_as_samples_grow(ctx, references, scene):
     ("given", "needle"),
     [
         ({"samples": 0}, "'samples' = 0 is outside its range [1, 256]"),
-        ({"epsilon": 0.0}, "'epsilon' = 0.0 is outside its range [1e-09, 1]"),
+        ({"epsilon": 0.0}, "'epsilon' = 0.0 is outside its range [1e-9, 1]"),
         ({"k": 0.0}, "'k' = 0.0 is outside its range (0, 16]"),
     ],
 )

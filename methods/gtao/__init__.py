@@ -31,6 +31,9 @@ class GTAOMethod(GLScreenMethod):
     )
     channels = ("view_depth", "view_normal")
     shader = "gtao.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): slices and steps per pixel, and
+    # the jitter's pattern and seed (every pattern converges to the same slice integral)
+    sample_params = ("slices", "steps", "jitter", "seed")
     params = (
         Param("slices", int, 4, "slice directions per pixel (each marched both ways)", range=(1, 64)),
         Param("steps", int, 8, "samples on each side of a slice", range=(1, 64)),

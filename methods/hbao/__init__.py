@@ -30,6 +30,9 @@ class HBAOMethod(GLScreenMethod):
     paper = "Bavoil, Sainz and Dimitrov, Image-space horizon-based ambient occlusion, SIGGRAPH 2008 talks"
     channels = ("view_depth", "view_normal")
     shader = "hbao.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): directions and steps per pixel,
+    # and the jitter's pattern and seed (every pattern converges to the same horizon integral)
+    sample_params = ("directions", "steps", "jitter", "seed")
     params = (
         Param("directions", int, 8, "image-space directions per pixel", range=(1, 64)),
         Param("steps", int, 8, "steps along each direction", range=(1, 64)),

@@ -17,7 +17,13 @@ const float HBAO_INV_RADIUS = 1.0 / float(RADIUS);  // hoisted: a multiply per s
 // is the horizon point, whose distance sets W in the `horizon` attenuation. Rises add up until
 // they pass the margin, so at most 1e-4 of a direction's sin h is lost.
 const float HBAO_RISE_EPSILON = 1e-4;
-const int HBAO_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (main)
+#if defined(AOB_CPU_RASTERIZER) && AOB_CPU_RASTERIZER == 0
+// A GPU: one sample at a time, fetched where it is used; its compiler schedules the loads and hides
+// their latency, and no batch fetches texels past STEPS (docs/methods.md, "Shaders on llvmpipe and on a GPU").
+const int HBAO_BATCH = 1;
+#else
+const int HBAO_BATCH = STEPS < 32 ? STEPS : 32;  // llvmpipe: samples fetched together (main)
+#endif
 
 // W(r) of the AO definition (docs/definition.md, "The AO definition and the ground truth"); the caller guarantees r < RADIUS.
 float hbao_falloff(float r) {

@@ -228,7 +228,7 @@ def test_nan_inf_depth_and_zero_normals_stay_local(ctx, method, scene_dir):
     [
         ({"directions": 0}, "'directions' = 0 is outside its range [1, 64]"),
         ({"steps": "eight"}, "'steps' must be int"),
-        ({"radius": -1.0}, "'radius' = -1.0 is outside its range (0, 1e+09]"),
+        ({"radius": -1.0}, "'radius' = -1.0 is outside its range (0, 1e9]"),
         ({"jitter": "blue"}, "'jitter' = 'blue' is not one of"),
         ({"attenuation": "exp"}, "'attenuation' = 'exp' is not one of"),
     ],

@@ -79,6 +79,9 @@ class HBAOPlusMethod(GLScreenMethod):
     paper = "NVIDIA, HBAO+ SDK (GameWorks, GFSDK_SSAO, 2014-2017); after Bavoil, Sainz and Dimitrov 2008"
     channels = ("view_depth", "view_normal")
     shader = "hbao_plus.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): directions and steps per pixel,
+    # and the rotations' and jitters' pattern (deinterleaved or per pixel) and seed
+    sample_params = ("directions", "steps", "deinterleave", "seed")
     # defaults and ranges: GFSDK_SSAO_Parameters (GFSDK_SSAO.h) and the SDK's 8 directions x 4 steps
     params = (
         Param("directions", int, 8, "image-space directions per pixel", range=(1, 64)),

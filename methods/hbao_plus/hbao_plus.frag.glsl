@@ -8,7 +8,11 @@
 #include "pcg3d.glsl"
 
 const float HBAOP_INV_R2 = 1.0 / (float(RADIUS) * float(RADIUS));
+#if defined(AOB_CPU_RASTERIZER) && AOB_CPU_RASTERIZER == 0
+const int HBAOP_BATCH = 1;  // a GPU: one sample at a time, as hbao (docs/methods.md, "Shaders on llvmpipe and on a GPU")
+#else
 const int HBAOP_BATCH = STEPS < 32 ? STEPS : 32;  // samples fetched together (as hbao: llvmpipe erred past 32)
+#endif
 // The SDK's 4 steps of R / (4 + 1) span the nearest 4/5 of R; every step count spans the same.
 const float HBAOP_SPAN = 0.8 / float(STEPS);
 // A sample is small-scale while its step index plus jitter is below STEPS / 4: within the SDK's first step.

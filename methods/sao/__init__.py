@@ -33,6 +33,7 @@ same arithmetic (chain included) in NumPy float32.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -83,6 +84,9 @@ class SAOMethod(GLScreenMethod):
     paper = "McGuire, Mara and Luebke, Scalable ambient obscurance, HPG 2012"
     channels = ("view_depth", "view_normal")
     shader = "sao.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): spiral samples and turns (turns
+    # follow samples, co-prime to them), and the seed of the rotation
+    sample_params = ("samples", "turns", "seed")
     params = (
         Param("samples", int, 11, "spiral samples per pixel (s)", range=(1, 256)),
         Param("turns", int, 7, "turns of the spiral (tau; co-prime to samples)", range=(1, 256)),
@@ -110,6 +114,17 @@ class SAOMethod(GLScreenMethod):
         "medium": {"beta": 0.148, "k": 2.0, "max_radius_px": 3230.0, "samples": 17, "sigma": 0.577, "turns": 13},
         "high": {"beta": 0.131, "k": 2.0, "max_radius_px": 3230.0, "samples": 37, "sigma": 0.577, "turns": 5},
     }
+
+    @classmethod
+    def at_sample_scale(cls, params: Mapping[str, Any], scale: int, seed: int = 0) -> dict[str, Any]:
+        """Turns follow samples: with turns fixed, more samples only crowd one spiral curve and never
+        cover the disk, so turns keep the defaults' ratio to samples (7 / 11), as the integer nearest
+        it that is co-prime to samples, the paper's rule (docs/plugins.md, "Sample parameters")."""
+        out = super().at_sample_scale(params, scale, seed)
+        samples, target = out["samples"], out["samples"] * 7 / 11
+        candidates = [t for t in range(1, 257) if math.gcd(t, samples) == 1]
+        out["turns"] = min(candidates, key=lambda t: (abs(t - target), t))
+        return out
 
     def __init__(self) -> None:
         super().__init__()

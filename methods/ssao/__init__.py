@@ -95,6 +95,9 @@ class SSAOMethod(GLScreenMethod):
     paper = "Mittring, Finding next gen: CryEngine 2, SIGGRAPH 2007 course notes"
     channels = ("view_depth", "view_normal")
     shader = "ssao.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): kernel points per pixel, and the
+    # rotation noise and the seed of the kernel and the noise tile
+    sample_params = ("samples", "noise", "seed")
     params = (
         Param("samples", int, 16, "kernel points per pixel", range=(1, 256)),
         Param(

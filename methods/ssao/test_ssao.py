@@ -314,8 +314,8 @@ def test_huge_radii_stay_finite(ctx, frames, radius):
         ({"samples": "eight"}, "must be int"),
         ({"radius": -1.0}, "outside its range (0, inf]"),  # inf allowed
         ({"bias": float("nan")}, "must be a number, got NaN"),
-        ({"kernel": "cube"}, "not one of ['hemisphere', 'sphere']"),
-        ({"noise": "blue"}, "not one of ['none', '4x4']"),
+        ({"kernel": "cube"}, "not one of its choices; they are: hemisphere, sphere"),
+        ({"noise": "blue"}, "not one of its choices; they are: none, 4x4"),
     ],
 )
 def test_bad_parameters_are_refused_naming_method_and_parameter(ctx, frames, given, needle):

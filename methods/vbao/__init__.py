@@ -34,6 +34,9 @@ class VBAOMethod(GLScreenMethod):
     )
     channels = ("view_depth", "view_normal")
     shader = "vbao.frag.glsl"
+    # how it samples, not what it estimates (docs/plugins.md, "Sample parameters"): slices and steps per pixel, and
+    # the jitter's pattern and seed (every pattern converges to the same slice integral)
+    sample_params = ("slices", "steps", "jitter", "seed")
     params = (
         Param("slices", int, 4, "slice directions per pixel (each marched both ways)", range=(1, 64)),
         Param("steps", int, 8, "samples on each side of a slice", range=(1, 64)),

@@ -76,7 +76,8 @@ MACHINE_TIMEOUT_S = 30.0  # a node's machine identity (a task on that node): els
 PIPELINE = 2  # tasks handed to an actor at once (run one after another): hides Ray's round trip
 DEATHS_TO_FAIL = 2  # a task that kills this many actors is a failure row
 STORE_ENV = "AOBENCH_RAY_STORE"  # "shared": the workers use the driver's store directly
-SHIPPED_KINDS = ("reference", "gbuffer", "heightfield")  # kept in the object store for the run: read by many tasks
+# kept in the object store for the run: read by many tasks (a converged limit: by every setting that shares it)
+SHIPPED_KINDS = ("reference", "gbuffer", "heightfield", "limit")
 
 
 # ---------------------------------------------------------------- joining the cluster
@@ -672,6 +673,7 @@ class RayExecutor:
                 ("reference", task.native_reference_key),
                 ("gbuffer", task.gbuffer_key),
                 ("heightfield", hf["key"] if hf else None),
+                ("limit", task.limit["key"] if task.limit else None),
                 ("run", task.key),
                 ("run", history["key"] if history else None),
                 ("gbuffer", history["gbuffer_key"] if history else None),

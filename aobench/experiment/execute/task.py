@@ -68,6 +68,10 @@ class RunTask:
     heightfield: dict[str, Any] | None = None  # the height-field reference: key, thickness, border, stopping rule
     # a temporal pipeline's previous frame: its run key, G-buffer key and channels, camera name
     history: dict[str, Any] | None = None
+    skip_metrics: tuple[str, ...] = ()  # on-request metrics (aobench.metrics.ON_REQUEST) left NaN, not computed
+    # the setting's converged limit (its store key): computed by the first run that needs it, then read
+    # from the store (aobench/experiment/execute/limit.py; docs/metrics.md, "The error split")
+    limit: dict[str, Any] | None = None
 
     kind = "run"
 
@@ -93,9 +97,23 @@ class RunMeta(TypedDict, total=False):
     prepare_ms: float
     load_avg: float
     calibration_ms: float
+    calibration_age_s: float
+    calibration_cost_ms: float
+    calibration_quiet_ms: float
+    time_ms_corrected: float  # load_corrected (aobench/timing.py)
+    time_ms_corrected_ci_low: float
+    time_ms_corrected_ci_high: float
     node: str  # the worker's provenance (aobench/provenance.py)
     host: str
     machine: str
+    fetches_px_mean: float  # counted cost (aobench/cost.py COST_COLUMNS)
+    fetches_px_max: float
+    fetches_px_depth: float
+    fetches_px_normal: float
+    fetches_px_textures: str | None
+    shader_instructions: float
+    shader_instructions_how: str | None
+    cost_note: str | None
 
 
 # A score: metric column name -> value (float, or int for a count such as pixels); the names are

@@ -29,7 +29,16 @@ import numpy as np
 from aobench.experiment.execute.task import ReferenceOutcome, ReferenceTask, RunMeta, RunOutcome, RunTask
 from aobench.experiment.store import ArtifactStore
 from aobench.gbuffer import GBuffer, read_only
-from aobench.timing import CalibrationKernel, choose_clock, timed_loop, timing_stats
+from aobench.timing import (
+    CalibrationKernel,
+    CalibrationSchedule,
+    MachineQuiet,
+    choose_clock,
+    load_corrected,
+    quiet_file,
+    timed_loop,
+    timing_stats,
+)
 
 if TYPE_CHECKING:
     from aobench.methods import Pass
@@ -66,7 +75,7 @@ class Worker:
         the EGL device to render on (aobench/runtime/gl.py)."""
         from aobench.gbuffer import GBufferRenderer
         from aobench.methods import discover
-        from aobench.provenance import machine
+        from aobench.provenance import machine, machine_with_gpu
         from aobench.runtime import create_gl_context, gl_renderer
 
         self.store = store if store is not None else ArtifactStore(store_root)
@@ -75,12 +84,17 @@ class Worker:
         self.provenance = {
             "node": node,
             "host": socket.gethostname(),
-            "machine": json.dumps(machine(), sort_keys=True),
+            # on a GPU also its name, driver and clocks (aobench/provenance.py gpu); on llvmpipe machine() alone
+            "machine": json.dumps(machine_with_gpu(self.ctx), sort_keys=True),
         }
         self.renderer = gl_renderer(self.ctx)
         self.registry = discover([Path(p) for p in plugin_paths])
         self.gbuffer_renderer = GBufferRenderer(self.ctx)
-        self.calibration = CalibrationKernel(self.ctx)
+        # the kernel read at most every CALIBRATION_INTERVAL_S, interleaved with the timed rows, and the
+        # machine's quiet reading of it that the rows' load-corrected times use (docs/timing.md,
+        # "Calibration and load", "Load-corrected time")
+        self.calibration = CalibrationSchedule(CalibrationKernel(self.ctx))
+        self.quiet = MachineQuiet(self.calibration.kernel, machine(), self.renderer, quiet_file())
         self.scenes: dict[str, Any] = {}
         self.methods: dict[str, Any] = {}
 
@@ -185,9 +199,12 @@ class Worker:
             raise TaskError(f"the reference is {ref['accessibility'].shape}, the view {accessibility.shape}")
         mask = g.mask & ref["mask"]
         maps: dict[str, np.ndarray] = {}
-        metrics = compute_metrics(accessibility, ref["accessibility"], ref["stderr"], mask, g.view_depth, maps)
+        metrics = compute_metrics(
+            accessibility, ref["accessibility"], ref["stderr"], mask, g.view_depth, maps, without=task.skip_metrics
+        )
         metrics.update(self.definition_scores(task, accessibility, g.mask, ref))
         metrics.update(self.heightfield_scores(task, accessibility, g, cam, ref))
+        metrics.update(self.split_scores(task, accessibility, scene, cam, g, ref, mask))
         # stored only now that scoring succeeded: a run that cannot be scored is never cached
         if cached is None:
             self.store.put("run", task.key, {"accessibility": accessibility}, meta)
@@ -254,6 +271,100 @@ class Worker:
         mask = g.mask & ref["mask"] & arrays["mask"]
         return heightfield_metrics(accessibility, arrays["accessibility"], ref["accessibility"], mask)
 
+    # ------------------------------------------------------------------ the converged limit
+
+    def split_scores(self, task: RunTask, accessibility: np.ndarray, scene, cam, g: GBuffer, ref, mask) -> dict:
+        """The error split against the setting's converged limit, over the pixels of ``mse`` (``mask``:
+        compute_metrics'); NaN without a limit (docs/metrics.md, "The error split")."""
+        from aobench.metrics import SPLIT_COLUMNS, split_metrics
+
+        if not task.limit:
+            return dict.fromkeys(SPLIT_COLUMNS, float("nan"))
+        try:
+            limit = self.limit(task, scene, cam, g, ref, mask)
+        except Exception as exc:  # the row's own score stands: only its split is missing, and says why
+            print(
+                f"aobench: warning: {task.label}: the converged limit failed ({type(exc).__name__}: {exc}); "
+                "its error split is NaN",
+                file=sys.stderr,
+            )
+            return dict.fromkeys(SPLIT_COLUMNS, float("nan"))
+        if limit.accessibility.shape != accessibility.shape:
+            raise TaskError(f"the converged limit is {limit.accessibility.shape}, the view {accessibility.shape}")
+        return split_metrics(accessibility, limit.accessibility, ref["accessibility"], mask, limit.metadata())
+
+    def limit(self, task: RunTask, scene, cam, g: GBuffer, ref, mask):
+        """The setting's converged limit: from the store, or computed here (untimed, after the run's
+        timed loop: this worker runs one task at a time) and stored for every setting that shares it.
+        The method's own limit climbs the ladder of aobench/experiment/execute/limit.py; a pipeline's is
+        its post passes applied once to the method's own limit (docs/metrics.md, "The error split")."""
+        from aobench.experiment.execute.limit import Limit
+        from aobench.methods import Frame
+        from aobench.methods.post import apply_post
+
+        assert task.limit is not None
+        key = task.limit["key"]
+        entry = self.store.get("limit", key, task.fresh_after)
+        if entry is not None:
+            return Limit.from_entry(entry.arrays["accessibility"], entry.metadata)
+        frame = Frame(scene, cam, g, task.definition, self.ctx, frame_index=cam.frame or 0)
+        try:
+            if not task.post:
+                return self._method_limit(task, key, frame, g, ref, mask)
+            own = self.store.get("limit", task.limit["method_key"], task.fresh_after)
+            if own is not None:
+                method = Limit.from_entry(own.arrays["accessibility"], own.metadata)
+            else:
+                method = self._method_limit(task, task.limit["method_key"], frame, g, ref, mask)
+            t0 = time.perf_counter()
+            image = method.accessibility
+            for name, params in task.post:
+                image = check_accessibility(
+                    apply_post(self._instance(name), frame, params, image), g.mask.shape, task.method
+                )
+        finally:
+            frame.release()
+        limit = dataclasses.replace(method, accessibility=image)
+        meta = {
+            **limit.metadata(),
+            "method": task.method,
+            "post": [[name, params] for name, params in task.post],
+            "method_limit": task.limit["method_key"],
+            "time_s": time.perf_counter() - t0,
+            "renderer": self.renderer,
+        }
+        self.store.put("limit", key, {"accessibility": image}, meta)
+        return limit
+
+    def _method_limit(self, task: RunTask, key: str, frame, g: GBuffer, ref, mask):
+        """The method's own converged limit (no post passes), computed up the ladder and stored."""
+        from aobench.experiment.execute.limit import converged_limit
+
+        stderr = np.asarray(ref["stderr"], dtype=np.float64)[mask]
+        noise_floor = float(np.sqrt(np.mean(stderr**2))) if stderr.size else float("nan")  # the row's noise_floor
+        method = self._instance(task.method)
+
+        def render(params: dict) -> np.ndarray:
+            p = method.prepare(frame, params)
+            try:
+                p.execute()
+                p.finish()
+                return check_accessibility(p.read(), g.mask.shape, task.method)
+            finally:
+                p.release()
+
+        t0 = time.perf_counter()
+        limit = converged_limit(type(method), task.params, render, mask, noise_floor)
+        meta = {
+            **limit.metadata(),
+            "method": task.method,
+            "post": [],
+            "time_s": time.perf_counter() - t0,
+            "renderer": self.renderer,
+        }
+        self.store.put("limit", key, {"accessibility": limit.accessibility}, meta)
+        return limit
+
     def history(self, task: RunTask, scene):
         """The previous frame of a temporal pipeline (its stored output, G-buffer depth and camera), or None."""
         from aobench.methods.post import History
@@ -314,8 +425,13 @@ class Worker:
                 split=1,
             )
             times, method_times, post_times = timed.times_ms, timed.method_times_ms, timed.post_times_ms
+            if timed.calibration_cost_ms > 0:  # a new reading: the lowest seen lowers the machine's quiet figure
+                self.quiet.observe(timed.calibration_ms, timed.load_avg)
             accessibility = check_accessibility(passes[-1].read(), g.mask.shape, task.method)
             own = check_accessibility(p.read(), g.mask.shape, task.method) if stages else None
+            # untimed, after the timed runs: the method's fetches per pixel from its fetch-counting
+            # build and its shader's instruction count (docs/timing.md, "Counted cost")
+            cost = self._cost(method, frame, task.params)
         finally:
             for stage in (*stages, p):
                 stage.release()
@@ -328,10 +444,14 @@ class Worker:
             "prepare_ms": prepare_ms,
             "load_avg": timed.load_avg,
             "calibration_ms": timed.calibration_ms,
+            "calibration_age_s": timed.calibration_age_s,
+            "calibration_cost_ms": timed.calibration_cost_ms,
             **self.provenance,
+            **cost,
         }
         meta = {
             **timing_stats(times),
+            **load_corrected(timing_stats(times), timed.calibration_ms, self.quiet.ms),
             "times_ms": times,
             "method_time_ms": statistics.median(method_times) if stages else statistics.median(times),
             "post_time_ms": statistics.median(post_times) if stages else 0.0,
@@ -341,12 +461,22 @@ class Worker:
             return accessibility, meta, None
         own_meta = {
             **timing_stats(method_times),
+            **load_corrected(timing_stats(method_times), timed.calibration_ms, self.quiet.ms),
             "times_ms": method_times,
             "method_time_ms": statistics.median(method_times),
             "post_time_ms": 0.0,
             **common,
         }
         return accessibility, meta, (own, own_meta)
+
+    def _cost(self, method, frame, params) -> dict:
+        """The run's counted-cost columns (aobench/cost.py COST_COLUMNS): the method's own pass, not
+        its post passes; NaN with the reason in ``cost_note`` where they cannot be had."""
+        from aobench.cost import cost_columns, unavailable
+
+        if method.backend != "gl":
+            return unavailable(f"{method.name!r} runs on Mitsuba, not GL: no shader fetches to count")
+        return cost_columns(method, frame, params)
 
     def _variant(self) -> str:
         from aobench.runtime import select_mitsuba_variant

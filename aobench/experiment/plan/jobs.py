@@ -2,7 +2,8 @@
 
 One G-buffer per view with the union of the channels the experiment's methods read; one reference
 per view and AO definition; one method run per view, pipeline setting and definition
-(docs/experiments.md, "Experiment files").
+(docs/experiments.md, "Experiment files"); one converged limit per view, definition and setting less
+its sample parameters (docs/metrics.md, "The error split").
 """
 
 from __future__ import annotations
@@ -115,6 +116,9 @@ class MethodJob:
     # a temporal pipeline on a camera path: the previous frame's run (its key, G-buffer key and channels,
     # camera name), whose stored output is this frame's history; None on a path's first frame
     history: dict[str, Any] | None = None
+    # the setting's converged limit (its store key and the parameters it fixes), shared by every setting
+    # that differs only in sample parameters; None where there is none (docs/metrics.md, "The error split")
+    limit: dict[str, Any] | None = None
 
 
 @dataclass(eq=False)
@@ -136,6 +140,8 @@ class Plan:
     definitions: list[AODefinition] = field(default_factory=list)  # every definition scored; [0] = definition
     methods: dict[str, dict[str, Any]] = field(default_factory=dict)  # name: backend, defaults, settings
     heightfields: dict[str, dict[str, Any]] = field(default_factory=dict)  # reference key: its height field
+    limits: dict[str, dict[str, Any]] = field(default_factory=dict)  # limit key: what it is the limit of
+    skipped_metrics: tuple[str, ...] = ()  # on-request metrics (aobench.metrics.ON_REQUEST) the workers leave NaN
 
     def counts(self) -> dict[str, tuple[int, int]]:
         """(total, already cached) per kind of artifact."""
@@ -147,6 +153,8 @@ class Plan:
             "gbuffers": (len(self.gbuffers), cached("gbuffer", self.gbuffers)),
             "references": (len(self.references), cached("reference", self.references)),
             "method runs": (len(self.runs), cached("run", self.runs)),
+            # each computed by the first of its runs that is not cached, then read from the store
+            "converged limits": (len(self.limits), sum(self.store.has("limit", k) for k in self.limits)),
         }
 
 

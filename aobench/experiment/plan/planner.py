@@ -65,23 +65,27 @@ def make_plan(
     out: str | Path | None = None,
     renderer: str | None = None,
     methods: list[dict[str, Any]] | None = None,
+    split: bool | None = None,
 ) -> Plan:
     """Validate the experiment and every task it implies; nothing renders here. ``methods``, when
     given, replaces the file's ``methods:`` (a study's trial setting, aobench/tune/). ``renderer``: the
     GL renderer's name for the keys, else this machine's, read from a GL context made while the
-    experiment is read (aobench/runtime/gl.py, RendererProbe)."""
+    experiment is read (aobench/runtime/gl.py, RendererProbe). ``split``: plan the converged limits of
+    the error split (docs/metrics.md, "The error split"); by default yes, but not for a study's trial
+    (``methods`` given), whose objective is one column and whose every trial would pay a ladder per view."""
+    split = methods is None if split is None else split
     if renderer is not None:
-        return _make_plan(source, out, lambda: renderer, methods)
+        return _make_plan(source, out, lambda: renderer, methods, split)
     from aobench.runtime.gl import RendererProbe
 
     probe = RendererProbe()
     try:
-        return _make_plan(source, out, probe.result, methods)
+        return _make_plan(source, out, probe.result, methods, split)
     finally:
         probe.join()  # also when the experiment is refused: no thread is left inside Mesa
 
 
-def _make_plan(source, out, renderer_of: Callable[[], str], methods) -> Plan:
+def _make_plan(source, out, renderer_of: Callable[[], str], methods, split: bool = True) -> Plan:
     from aobench.methods import discover
 
     spec, path = load_experiment(source)
@@ -114,7 +118,7 @@ def _make_plan(source, out, renderer_of: Callable[[], str], methods) -> Plan:
         raise ConfigError(f"{label}: output: cannot write to {output} ({problem})")
     renderer = renderer_of()
     env = {"versions": versions(), "machine": machine(), "renderer": renderer}
-    jobs = _Jobs(spec, definitions, by_definition, _channels(primary, heightfield), heightfield, env)
+    jobs = _Jobs(spec, definitions, by_definition, _channels(primary, heightfield), heightfield, env, split)
     for view in views:
         jobs.add_view(view)
     return Plan(
@@ -135,6 +139,8 @@ def _make_plan(source, out, renderer_of: Callable[[], str], methods) -> Plan:
         definitions=definitions,
         methods=methods_record(definitions, by_definition),
         heightfields=jobs.heightfields,
+        limits=jobs.limits,
+        skipped_metrics=_skipped_metrics(spec),
     )
 
 
@@ -148,14 +154,24 @@ def _plugin_paths(spec: ExperimentFile, base: Path, label: str) -> tuple[Path, .
 
 
 def _metrics(spec: ExperimentFile, label: str) -> tuple[str, ...]:
-    """The metric columns the experiment asks for (default: every metric), each a known one."""
+    """The metric columns the experiment asks for (default and ``all``: every metric), each a known one."""
     from aobench.metrics import METRIC_COLUMNS
 
-    metrics = tuple(spec.metrics) if spec.metrics is not None else METRIC_COLUMNS
+    metrics = tuple(spec.metrics) if isinstance(spec.metrics, list) else METRIC_COLUMNS
     unknown = [m for m in metrics if m not in METRIC_COLUMNS]
     if unknown:
-        raise ConfigError(f"{label}: metrics: unknown {unknown} (known: {list(METRIC_COLUMNS)})")
+        raise ConfigError(f"{label}: metrics: unknown {unknown} (known: {list(METRIC_COLUMNS)}, or all)")
     return metrics
+
+
+def _skipped_metrics(spec: ExperimentFile) -> tuple[str, ...]:
+    """The on-request metrics (aobench.metrics.ON_REQUEST: FLIP) the workers leave NaN: every one when
+    ``metrics:`` is left out, none for ``all``, those a list does not name (docs/metrics.md, "Metrics")."""
+    from aobench.metrics import ON_REQUEST
+
+    if spec.metrics == "all":
+        return ()
+    return tuple(m for m in ON_REQUEST if spec.metrics is None or m not in spec.metrics)
 
 
 def _channels(primary: MethodSettings, heightfield: bool) -> tuple[str, ...]:
@@ -237,9 +253,19 @@ def _unwritable(output: Path) -> str | None:
 
 
 def _score_key(
-    run_key: str, r: ReferenceJob, native: ReferenceJob | None, calibrate: bool, hf: dict[str, Any] | None
+    run_key: str,
+    r: ReferenceJob,
+    native: ReferenceJob | None,
+    calibrate: bool,
+    hf: dict[str, Any] | None,
+    skipped: tuple[str, ...] = (),
+    limit: dict[str, Any] | None = None,
 ) -> str:
-    """The key of a run's scores: its output, every reference it is scored against, and the metrics' code."""
+    """The key of a run's scores: its output, every reference it is scored against, the metrics' code,
+    and which on-request metrics the score leaves NaN (``_skipped_metrics``): a score without FLIP is
+    never read as one with it, and the other way round. Every other metric is in every score, so the
+    columns a ``metrics:`` list keeps do not key it; the run itself (render and timing) is keyed apart
+    and is reused whichever metrics are asked for."""
     return content_key(
         "score",
         run_key,
@@ -248,6 +274,8 @@ def _score_key(
         calibrate,
         hf["key"] if hf else None,
         code_hash("metrics.py"),
+        {"not_computed": list(skipped)},
+        limit["key"] if limit else None,  # the converged limit the error split is against
     )
 
 
@@ -268,10 +296,12 @@ class _Jobs:
     channels: tuple[str, ...]
     heightfield: bool  # a height-field reference is traced with each reference
     env: dict[str, Any]  # versions, machine, renderer: part of every timed key
+    split: bool = True  # plan the converged limits of the error split
     gbuffers: list[GBufferJob] = field(default_factory=list)
     references: list[ReferenceJob] = field(default_factory=list)
     runs: list[MethodJob] = field(default_factory=list)
     heightfields: dict[str, dict[str, Any]] = field(default_factory=dict)  # reference key: its height field
+    limits: dict[str, dict[str, Any]] = field(default_factory=dict)  # limit key: what it is the limit of
     variant_part: list[dict[str, str]] = field(default_factory=_forced_variant)
     planned: set[str] = field(default_factory=set)
     hashes: dict[type[Method], str] = field(default_factory=dict)
@@ -323,7 +353,9 @@ class _Jobs:
                 view.scene.content_hash,
                 cam,
                 d.as_dict(),
-                ref.model_dump(exclude={"time_limit_s"}),
+                # not the height-field settings: a sweep of the thickness traces only the height-field
+                # references again (docs/metrics.md, "The height-field bound")
+                ref.model_dump(exclude={"time_limit_s", "heightfield"}),
                 code_hash("reference", "mitsuba", "scene"),
                 versions()["mitsuba"],
                 versions()["drjit"],
@@ -387,6 +419,7 @@ class _Jobs:
         native = self._reference(view, cam, native_definition) if native_definition not in (None, definition) else None
         calibrate = cls.estimates.obscurance
         job_hf = hf if cls.backend == "gl" else None  # the decomposition is of screen-space error
+        limit = self._limit(view, g, r, definition, cls, setting, post_part)
         job = MethodJob(
             view,
             setting.name,
@@ -395,7 +428,7 @@ class _Jobs:
             key,
             g,
             r,
-            _score_key(key, r, native, calibrate, job_hf),
+            _score_key(key, r, native, calibrate, job_hf, _skipped_metrics(self.spec), limit),
             definition,
             base_method=cls.name,
             post=tuple((c.name, p) for c, p in setting.post),
@@ -405,10 +438,55 @@ class _Jobs:
             calibrate=calibrate,
             heightfield=job_hf,
             history=history(previous),
+            limit=limit,
         )
         self.runs.append(job)
         if chain is not None:
             self.chains[chain] = job
+
+    def _limit(
+        self,
+        view: View,
+        g: GBufferJob,
+        r: ReferenceJob,
+        definition: AODefinition,
+        cls: type[Method],
+        setting: Setting,
+        post_part: list,
+    ) -> dict[str, Any] | None:
+        """The converged limit a run's error split is against (docs/metrics.md, "The error split"): keyed
+        by everything but the setting's sample parameters, so the settings that differ only there share
+        it; planned once. None for a Mitsuba method, a method without sample parameters, a pipeline
+        with a temporal pass (its output depends on the previous frames, not on one setting), or a plan
+        without the split (a study's trial, ``make_plan``)."""
+        if not self.split or cls.backend != "gl" or not cls.sample_params:
+            return None
+        if any(getattr(c, "temporal", False) for c, _ in setting.post):
+            return None
+        fixed = {k: v for k, v in setting.params.items() if k not in cls.sample_params}
+
+        def planned(post: list, name: str) -> str:
+            key = content_key(
+                "limit",
+                cls.name,
+                self.source_hash(cls),  # the method's code and its declared sample counts
+                code_hash("methods", "glsl", "experiment/execute/limit.py"),
+                fixed,
+                post,
+                definition.as_dict(),
+                g.key,  # the view, its G-buffer and the GL renderer
+                r.key,  # the noise floor the ladder stops at
+            )
+            record = {"view": view.folder, "method": name, "fixed": fixed, "definition": definition.as_dict()}
+            self.limits.setdefault(key, record)
+            return key
+
+        # a pipeline's limit is its post passes applied to the method's own limit, which the bare
+        # method's settings share (docs/metrics.md, "The error split")
+        method_key = planned([], cls.name)
+        if not post_part:
+            return {"key": method_key}
+        return {"key": planned(post_part, setting.name), "method_key": method_key}
 
     def _chain(
         self, view: View, setting: Setting, method_part: tuple, post_part: list, definition: AODefinition

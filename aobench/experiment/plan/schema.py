@@ -242,7 +242,9 @@ class ExperimentFile(_Strict):
     reference: ReferenceSpec = ReferenceSpec()
     methods: Annotated[list[MethodSpec], Field(min_length=1)]
     timing: TimingSpec = TimingSpec()
-    metrics: list[str] | None = None  # default: every metric
+    # the metric columns: default every one, flip left NaN (computed on request only); "all": every one,
+    # flip computed; a list: those, flip computed where listed (docs/metrics.md, "Metrics")
+    metrics: list[str] | Literal["all"] | None = None
     output: str = DEFAULT_OUTPUT
     executor: Literal["local", "ray"] = "local"
     plugin_paths: list[str] = []

@@ -30,6 +30,17 @@ class RunImages:
         self.folders: dict[PurePosixPath, Path] = {}
         self.copies: list[tuple[str, str, str, str]] = []
         self.encoded = False
+        self.varying: dict[str, list[str]] = {}  # per pipeline: the parameters its image names show
+
+    def stem(self, job: MethodJob) -> str:
+        """The run folder's stem of a method run's image: the method, the settings that vary among the
+        run's settings of it, the key (results/layout.py run_image_stem; docs/experiments.md, "Image names")."""
+        varying = self.varying.get(job.method)
+        if varying is None:
+            siblings = (self.plan.methods.get(job.method) or {}).get("settings") or [job.row_params]
+            varying = self.varying[job.method] = layout.varying_params(siblings)
+        settings = layout.image_settings(job.row_params or job.params, [], varying)
+        return layout.run_image_stem(job.view.folder, job.method, job.key, settings)
 
     def copy(self, kind: str, key: str, stem: str | PurePosixPath, entry=None) -> str | None:
         """Copy a checked store entry's arrays into the run folder as ``stem``.npz and, for an image
@@ -68,7 +79,7 @@ class RunImages:
         """Copy a run's image and its score's FLIP map into the run folder; ``stored``: the (run, score)
         entries ``_cached`` has read and checked, else they are read here."""
         run, score = stored or (None, None)
-        name = self.copy("run", job.key, layout.run_image_stem(job.view.folder, job.method, job.key), run)
+        name = self.copy("run", job.key, self.stem(job), run)
         if name is not None:  # the score's FLIP map, for the report's grid (a score stored without one: none)
             self.copy("score", job.score_key, layout.flip_map_file(name)[: -len(".npz")], score)
         return name

@@ -22,20 +22,43 @@ def new_run_folder(output: Path, experiment: str) -> tuple[str, Path]:
     time it started and the process, then ``-2``, ``-3`` ... when that folder exists already (two runs
     of one process in one second, as a replay after a run can be)."""
     from aobench.results import layout
+
+    run_id, run_dir = new_folder(output, output / experiment)
+    (run_dir / layout.IMAGES).mkdir()
+    return run_id, run_dir
+
+
+def new_folder(root: Path, parent: Path, started: datetime | None = None) -> tuple[str, Path]:
+    """A new folder in ``parent`` (inside ``root``) named as a run folder is (:func:`new_run_folder`), by
+    ``started`` (default now): a run's, or a tuning study's (docs/tuning.md, "Output")."""
     from aobench.results.contract import contained
 
-    base = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
+    base = (started or datetime.now(timezone.utc)).strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
     n = 1
     while True:
-        run_id = base if n == 1 else f"{base}-{n}"
-        run_dir = contained(output, output / experiment / run_id)
+        folder_id = base if n == 1 else f"{base}-{n}"
+        folder = contained(root, parent / folder_id)
         try:
-            run_dir.mkdir(parents=True)
+            folder.mkdir(parents=True)
         except FileExistsError:
             n += 1
             continue
-        (run_dir / layout.IMAGES).mkdir()
-        return run_id, run_dir
+        return folder_id, folder
+
+
+def point_latest(run_dir: Path) -> None:
+    """Point ``<output>/<experiment>/latest`` at ``run_dir``, a run folder (or a tuning study's folder)
+    just finished, whatever its status: what ``aobench report results/<experiment>`` and
+    ``aobench.load`` then read (docs/experiments.md, "The latest run"). The run is finished and kept
+    either way, so a pointer that cannot be written is a warning."""
+    import sys
+
+    from aobench.results.folder import write_latest
+
+    try:
+        write_latest(run_dir.parent, run_dir.name)
+    except UserError as exc:
+        print(f"aobench: warning: {exc}", file=sys.stderr)
 
 
 def run_identity(run_id: str) -> dict[str, Any]:

@@ -40,6 +40,7 @@ from aobench.experiment.record.output_folder import (
     Stop,
     new_run_folder,
     output_lock,
+    point_latest,
     run_identity,
     stop_on_sigterm,
 )
@@ -406,6 +407,7 @@ def _write(record, files, copies, output: Path, t_start: float) -> RunResult:
         }
     )
     write_manifest(run_dir, manifest)
+    point_latest(run_dir)  # as a planned run's folder (docs/experiments.md, "The latest run")
     if status == "interrupted":
         raise RunInterrupted(f"interrupted while {run_dir} was copied from the store; rerun to replay it whole")
     return RunResult(run_dir, record["rows"], 0, replayed=True)
