@@ -52,9 +52,12 @@ BORDERS = ("open", "clamp")
 MAX_PLANES = 4  # planes of planar blocks certify_planes tests pixels on
 MIN_PLANE_PIXELS = 0.02  # ... each holding at least this fraction of the hit pixels
 # certify_planes certifies no pixel of a plane whose other triangles need more bounding spheres than
-# this per hit pixel and MAX_SPHERES (foliage: a wall at every leaf edge; splitting them took a minute)
+# this per hit pixel and MAX_SPHERES (foliage: a wall at every leaf edge; splitting them took a minute).
+# 2^19 spheres hold every plane the default experiment's views certify (the same passes as 2^20) and
+# keep the split's transient arrays (float64 triangles, four children each) within the default run's
+# memory (docs/measurements.md, "The height-field reference as a mesh (2026-12-24)")
 MAX_SPHERES_PER_PIXEL = 4
-MAX_SPHERES = 1 << 20
+MAX_SPHERES = 1 << 19
 HIT_POINT_ULPS = 8  # float32 ulps of max|p|: the AO rays' offset off a stored point (HeightfieldTracer)
 
 
