@@ -92,7 +92,12 @@ def damage(path: Path, how: str) -> None:
         path.mkdir()
         (path / "x").write_text("")
     elif how == "truncated":
-        path.write_bytes(data[: len(data) // 2])
+        # cut inside a line: a cut that falls on a line's end (rows of equal length put it there)
+        # leaves whole lines, which is a shorter file, not a cut-off one
+        cut = len(data) // 2
+        while cut < len(data) - 1 and b"\n" in data[cut - 1 : cut + 1]:
+            cut += 1
+        path.write_bytes(data[:cut])
     elif how == "bit-flipped":
         flipped = bytearray(data)
         flipped[len(data) // 2] ^= 0x10
