@@ -73,25 +73,29 @@ class FetchCounts:
         return float(np.max(self.total[self.mask])) if self.mask.any() else math.nan
 
 
-def count_fetches(method: Any, frame: Any, params: Mapping[str, Any]) -> FetchCounts:
+def _source(method: Any, frame: Any, params: Mapping[str, Any]) -> str:
+    """The method's fragment shader as compiled for ``frame`` and ``params`` (the timed build)."""
+    return method.shader_source(method.source_dir() / method.shader, method.defines(frame, params))
+
+
+def count_fetches(method: Any, frame: Any, params: Mapping[str, Any], source: str | None = None) -> FetchCounts:
     """The fetches per pixel of ``method`` (a GLScreenMethod) at resolved ``params`` on ``frame``,
-    from one untimed render of its fetch-counting build."""
+    from one untimed render of its fetch-counting build; ``source``: its shader's source as compiled,
+    when the caller has it."""
     from aobench.methods.screen_pass import GLScreenMethod
     from aobench.runtime.gl import release_gl
 
     if not isinstance(method, GLScreenMethod):
         raise CostUnavailable(f"{method.name!r} is not a GLSL screen pass: its fetches are not counted")
-    names = samplers(method.shader_source(method.source_dir() / method.shader, method.defines(frame, params)))
+    if source is None:
+        source = _source(method, frame, params)
+    names = samplers(source)
     if not names:
         raise CostUnavailable(f"{method.name!r}'s shader declares no sampler2D")
-    plain = method._compiled
     # the method's own prepare (its textures, uniforms, extra passes such as SAO's mip chain)
-    # compiles the counting build: the define reaches load_shader through _compiled's extras
-    vars(method)["_compiled"] = lambda f, p, extra=None: plain(f, p, {**(extra or {}), COUNT_DEFINE: None})
-    try:
+    # compiles the counting build
+    with method.compiled_with({COUNT_DEFINE: None}):
         p = method.prepare(frame, params)
-    finally:
-        vars(method).pop("_compiled")
     ctx = frame.ctx
     try:
         if not hasattr(p, "fbo") or not hasattr(p, "target"):
@@ -182,10 +186,13 @@ def unavailable(reason: str) -> dict[str, Any]:
 def cost_columns(method: Any, frame: Any, params: Mapping[str, Any]) -> dict[str, Any]:
     """COST_COLUMNS for one run of ``method``: counted fetches and the shader's instructions, each
     NaN where it cannot be had, ``cost_note`` saying why (a failure here never fails the run)."""
+    from aobench.methods.screen_pass import GLScreenMethod
+
     out = unavailable("")
     notes = []
+    source = _source(method, frame, params) if isinstance(method, GLScreenMethod) else None
     try:
-        counts = count_fetches(method, frame, params)
+        counts = count_fetches(method, frame, params, source)
         out["fetches_px_mean"] = counts.mean()
         out["fetches_px_max"] = counts.max()
         out["fetches_px_depth"] = counts.mean("u_view_depth")
@@ -195,14 +202,12 @@ def cost_columns(method: Any, frame: Any, params: Mapping[str, Any]) -> dict[str
         notes.append(str(exc))
     except Exception as exc:  # the counting build failed (a sampler passed as a function argument, say)
         notes.append(f"the fetch-counting build of {method.name!r} failed ({type(exc).__name__}: {exc})")
-    try:
-        from aobench.methods.screen_pass import GLScreenMethod
-
-        if not isinstance(method, GLScreenMethod):
-            raise CostUnavailable(f"{method.name!r} is not a GLSL screen pass: no shader to count")
-        source = method.shader_source(method.source_dir() / method.shader, method.defines(frame, params))
-        out["shader_instructions"], out["shader_instructions_how"] = shader_instructions(source)
-    except CostUnavailable as exc:
-        notes.append(str(exc))
+    if source is None:
+        notes.append(f"{method.name!r} is not a GLSL screen pass: no shader to count")
+    else:
+        try:
+            out["shader_instructions"], out["shader_instructions_how"] = shader_instructions(source)
+        except CostUnavailable as exc:  # no glslang here
+            notes.append(str(exc))
     out["cost_note"] = "; ".join(notes) or None
     return out

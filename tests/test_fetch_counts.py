@@ -184,8 +184,8 @@ def test_instruction_count_needs_glslang_and_says_so(ctx, monkeypatch):
 
 
 def test_instruction_count_with_glslang(ctx):
-    if cost.shutil.which(cost.GLSLANG) is None:
-        pytest.skip("glslangValidator is not installed (tools/install-system-packages.sh installs it)")
+    # the set-up installs glslang-tools (tools/install-system-packages.sh): missing, the count is a failure here
+    assert cost.shutil.which(cost.GLSLANG) is not None, "glslangValidator is missing: run make setup"
     cls = REGISTRY.get("hbao")
     method = cls()
     scene, cam = _plane((8, 6))

@@ -21,7 +21,10 @@ from aobench.report import report_run, write_report
 from aobench.results.layout import FLIP_CACHE, flip_map_file
 from tests.test_runner import ROOT
 
-pytestmark = pytest.mark.skipif(not aobench.metrics.flip_available(), reason="flip-evaluator is not installed")
+
+def test_flip_evaluator_is_installed():
+    """flip-evaluator is a dependency (pyproject.toml): without it every test below would read NaN."""
+    assert aobench.metrics.flip_available()
 
 
 def _experiment(tmp: Path, **overrides) -> dict:

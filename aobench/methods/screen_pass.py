@@ -16,7 +16,8 @@ skipped. A shader that does not compile is a :class:`MethodError` naming file an
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -60,6 +61,8 @@ class _Program(NamedTuple):
 class GLScreenMethod(Method):
     backend: ClassVar[str] = "gl"
     shader: ClassVar[str]
+    # defines every program gets besides defines()'s, set only inside compiled_with
+    _extra_defines: Mapping[str, object] = {}
 
     def __init__(self) -> None:
         self._programs: dict[tuple, Any] = {}
@@ -87,7 +90,7 @@ class GLScreenMethod(Method):
     def _compiled(self, frame: Frame, params: Mapping[str, Any], extra: Mapping[str, object] | None = None) -> _Program:
         import moderngl
 
-        defines = {**self.defines(frame, params), **(extra or {})}
+        defines = {**self.defines(frame, params), **self._extra_defines, **(extra or {})}
         key = (id(frame.ctx), tuple(sorted((k, repr(v)) for k, v in defines.items())))
         if key not in self._programs:
             path = self.source_dir() / self.shader
@@ -99,6 +102,18 @@ class GLScreenMethod(Method):
                 raise MethodError(f"method {self.name!r}: its shader does not compile:\n{log}") from None
             self._programs[key] = _Program(program, frozenset(declared_uniforms(source)))
         return self._programs[key]
+
+    @contextmanager
+    def compiled_with(self, defines: Mapping[str, object]) -> Iterator[None]:
+        """Every program the method compiles inside the block (its own prepare, its extra passes) gets
+        ``defines`` too: a build of its own shader, such as the fetch-counting one (aobench/cost.py).
+        Programs are cached by their defines, so the plain build is untouched."""
+        previous = self._extra_defines
+        self._extra_defines = {**previous, **defines}
+        try:
+            yield
+        finally:
+            self._extra_defines = previous
 
     def shader_source(self, path, defines: Mapping[str, object]) -> str:
         """The fragment shader's source as compiled: the file with its includes and defines (a

@@ -69,6 +69,13 @@ def setting_text(params: dict[str, Any], swept: list[str]) -> str:
     return ", ".join(f"{k}={_value_text(params.get(k))}" for k in swept if k in params) or "the only setting"
 
 
+def labelled_setting(s: Setting, swept: list[str]) -> str:
+    """A setting as the report's tables name it: its swept parameters but the seeds, then how many
+    seeds its errors are the mean over ('directions=8 (2 seeds)')."""
+    text = setting_text(params_of(s.row), [k for k in swept if k not in SEED_PARAMS])
+    return text + (f" ({s.seeds} seeds)" if s.seeds > 1 else "")
+
+
 def _value_text(value: Any) -> str:
     if isinstance(value, bool):
         return "on" if value else "off"

@@ -22,7 +22,6 @@ import numpy as np
 from aobench.definition import FALLOFF_MEANINGS, WEIGHTING_MEANINGS
 from aobench.errors import UserError
 from aobench.report import analysis as an
-from aobench.report import budgets as bu
 from aobench.report import document as doc
 from aobench.report import flags, temporal, verdicts
 from aobench.report.build import Files, slug
@@ -245,52 +244,6 @@ LEFT_OUT = "Left out: these files of the run folder are damaged; the report show
 # ---------------------------------------------------------------------------------------------------
 # The cross-scene leaderboard
 # ---------------------------------------------------------------------------------------------------
-
-
-def leaderboard_blocks(run: RunFolder, files: Files, analyses: list[ViewAnalysis], metric: str | None) -> list:
-    views = {a.view.key: a.by_method for a in analyses if a.by_method}
-    if metric is None or not views:
-        return []
-    budgets = bu.budgets_ms(run.spec)
-    standings = bu.leaderboard(views, budgets)
-    n = len(views)
-    columns = [Column("method", "method")]
-    for b in budgets:
-        columns += [
-            Column(f"geomean_{b:g}ms", f"{metric} <= {b:g} ms", True),
-            Column(f"rank_{b:g}ms", "rank", True),
-            Column(f"views_{b:g}ms", f"views <= {b:g} ms", True),
-        ]
-    columns += [Column("hypervolume", "hypervolume", True), Column("views", "views", True)]
-    t = Table(
-        "leaderboard",
-        f"Leaderboard over {n} view(s): each method's {metric} within each time budget",
-        columns,
-        caption=(
-            f"Per budget: the geometric mean over views of the method's best {metric} (mean over seeds) among its "
-            "settings whose median time fits the budget, and its rank by that mean (1 = best) among the methods "
-            "that fit the budget on every view ('(k/N)': it fits on k of N views only, and is not ranked). "
-            "Hypervolume: the area its settings dominate in log10 time x log10 error (decades squared, larger is "
-            f"better) below each view's reference point ({bu.HYPERVOLUME_TIME_FACTOR:g} x the view's slowest median "
-            f"time, {metric} {bu.HYPERVOLUME_ERROR:g} or the view's largest), the mean over the views it covers."
-        ),
-    )
-    t.hidden = {f"views_{b:g}ms" for b in budgets}
-    for s in standings:
-        raw: dict = {"method": s.method, "hypervolume": s.hypervolume, "views": s.views}
-        shown: dict = {"views": f"{s.views} of {n}"}
-        for b in budgets:
-            raw[f"geomean_{b:g}ms"] = s.geomean[b]
-            raw[f"rank_{b:g}ms"] = s.rank[b]
-            raw[f"views_{b:g}ms"] = s.covered[b]
-            if s.covered[b] and s.covered[b] < n:
-                shown[f"geomean_{b:g}ms"] = f"{format_value(s.geomean[b])} ({s.covered[b]}/{n})"
-        t.add(raw, shown)
-    blocks: list = [doc.Heading(2, "Leaderboard"), files.table(t)]
-    mixed = flags.renderer_warning(run.table[run.table["status"].eq("ok")])
-    if mixed:
-        blocks.append(doc.Warning_(mixed))
-    return blocks
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -612,11 +565,6 @@ def _time_error_rows(a: ViewAnalysis, machine: str) -> list[list]:
     return out
 
 
-def _setting_text(s: an.Setting, swept: list[str]) -> str:
-    text = an.setting_text(an.params_of(s.row), [k for k in swept if k not in an.SEED_PARAMS])
-    return text + (f" ({s.seeds} seeds)" if s.seeds > 1 else "")
-
-
 def _time_shown(s: an.Setting, limit: float) -> str:
     width = s.relative_half_width
     if not math.isfinite(width):
@@ -702,7 +650,7 @@ def summary_tables(run: RunFolder, a: ViewAnalysis):
             continue
         defaults = run.method_defaults(method)
         picks[method] = (best, an.default_row(an.ok_rows(m_rows, metric), defaults), swept)
-        setting = _setting_text(best, swept)
+        setting = an.labelled_setting(best, swept)
         speed = an.speedup_at_equal_error(best.time_ms, best.error, curve, best.time_low, best.time_high)
         cached = best.rows["cache_hit"].astype(bool).all() if "cache_hit" in best.rows else None
         raw = {
@@ -814,7 +762,7 @@ def pareto_table(a: ViewAnalysis, machine: str) -> Table:
             t.add(
                 {
                     "method": method,
-                    "setting": _setting_text(s, swept),
+                    "setting": an.labelled_setting(s, swept),
                     metric: s.error,
                     "time_ms_median": s.time_ms,
                     "time_ms_ci_low": s.time_low,
@@ -828,67 +776,6 @@ def pareto_table(a: ViewAnalysis, machine: str) -> Table:
                 },
                 {"speedup": speed.text()},
             )
-    return t
-
-
-def equal_time_table(run: RunFolder, a: ViewAnalysis) -> Table:
-    """Each method's best mean error among its settings within each time budget; its hypervolume."""
-    metric = a.metric
-    budgets = bu.budgets_ms(run.spec)
-    ref = bu.reference_point(a.by_method)
-    columns = [Column("method", "method")]
-    for b in budgets:
-        columns += [Column(f"error_{b:g}ms", f"<= {b:g} ms", True), Column(f"setting_{b:g}ms", f"setting <= {b:g} ms")]
-    columns.append(Column("hypervolume", "hypervolume", True))
-    t = Table(
-        f"equal_time__{slug(a.view.key)}",
-        f"{a.view.title}: equal time, each method's best {metric} within each budget",
-        columns,
-        caption=(
-            f"The lowest mean {metric} over seeds among the method's settings whose median time is at most the budget "
-            "('-': none fits). Hypervolume: the area its settings dominate in log10 time x log10 error below the "
-            f"reference point {ref.text() if ref else '-'} (decades squared, larger is better)."
-        ),
-    )
-    t.hidden = {f"setting_{b:g}ms" for b in budgets}
-    for method, settings in a.by_method.items():
-        swept = a.swept[method]
-        raw: dict = {"method": method, "hypervolume": bu.settings_hypervolume(settings, ref) if ref else math.nan}
-        for b in budgets:
-            best = bu.best_within(settings, b)
-            raw[f"error_{b:g}ms"] = best.error if best else math.nan
-            raw[f"setting_{b:g}ms"] = _setting_text(best, swept) if best else None
-        t.add(raw)
-    return t
-
-
-def equal_error_table(run: RunFolder, a: ViewAnalysis) -> Table | None:
-    """Each method's fastest median time to reach each target error."""
-    metric = a.metric
-    targets = bu.error_targets(run.spec, a.by_method)
-    if not targets:
-        return None
-    columns = [Column("method", "method")]
-    for i, (e, _source) in enumerate(targets):
-        columns += [Column(f"time_{i}", f"{metric} <= {e:.3g} (ms)", True), Column(f"setting_{i}", f"setting {i}")]
-    t = Table(
-        f"equal_error__{slug(a.view.key)}",
-        f"{a.view.title}: equal error, each method's fastest time to reach each {metric}",
-        columns,
-        caption=(
-            f"The lowest median time among the method's settings whose mean {metric} over seeds is at most the target "
-            "('-': none reaches it). Targets: " + "; ".join(f"{e:.4g} ({source})" for e, source in targets) + "."
-        ),
-    )
-    t.hidden = {f"setting_{i}" for i in range(len(targets))}
-    for method, settings in a.by_method.items():
-        swept = a.swept[method]
-        raw: dict = {"method": method}
-        for i, (e, _source) in enumerate(targets):
-            fastest = bu.fastest_to(settings, e)
-            raw[f"time_{i}"] = fastest.time_ms if fastest else math.nan
-            raw[f"setting_{i}"] = _setting_text(fastest, swept) if fastest else None
-        t.add(raw)
     return t
 
 
@@ -913,7 +800,7 @@ def _grid_cells(run: RunFolder, picks: dict, metric: str, title: str) -> tuple[l
         else:
             shown.append((default.label, default.row, 1))
         for label, row, seeds in shown:
-            setting = _setting_text(best, swept) if row is best.row else an.setting_text(an.params_of(row), swept)
+            setting = an.labelled_setting(best, swept) if row is best.row else an.setting_text(an.params_of(row), swept)
             text = "\n".join(textwrap.wrap(f"{method} {label}: {setting}", 28))
             error = best.error if row is best.row else _float(row.get(metric))
             note = f"{metric} {format_value(error, 3)}" + (" (mean)" if seeds > 1 and row is best.row else "")

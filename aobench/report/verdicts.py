@@ -597,11 +597,6 @@ def disagreement_text(verdicts: dict[str, ViewVerdict]) -> str | None:
 # ---------------------------------------------------------------------------------------------------
 
 
-def _setting_text(s: an.Setting, swept: list[str]) -> str:
-    text = an.setting_text(an.params_of(s.row), [k for k in swept if k not in an.SEED_PARAMS])
-    return text + (f" ({s.seeds} seeds)" if s.seeds > 1 else "")
-
-
 def _ordered(verdict: ViewVerdict, methods: list[str]) -> list[str]:
     """GL methods first, then the CPU ones (each in order of appearance)."""
     return [m for m in methods if group_of(verdict, m) == GL] + [m for m in methods if group_of(verdict, m) == CPU]
@@ -670,9 +665,9 @@ def equal_time_table(run, a) -> Table:
             doubt = bu.better_uncertain(settings, b, best)
             raw[f"error_{key}"] = best.error if best else math.nan
             raw[f"rmse_{key}"] = best.mean(RMSE) if best else math.nan
-            raw[f"setting_{key}"] = _setting_text(best, swept) if best else None
+            raw[f"setting_{key}"] = an.labelled_setting(best, swept) if best else None
             raw[f"uncertain_{key}"] = doubt.error if doubt else math.nan
-            raw[f"uncertain_setting_{key}"] = _setting_text(doubt, swept) if doubt else None
+            raw[f"uncertain_setting_{key}"] = an.labelled_setting(doubt, swept) if doubt else None
             cell = format_value(raw[f"error_{key}"])
             if best is not None and figure == RMSE_CALIBRATED and math.isfinite(best.mean("calibration_power")):
                 cell += f" (p {best.mean('calibration_power'):.3g})"
@@ -747,7 +742,7 @@ def equal_error_table(run, a) -> Table | None:
             raw[f"time_{i}"] = fastest.time_ms if fastest else math.nan
             raw[f"time_high_{i}"] = fastest.time_high if fastest else math.nan
             raw[f"rmse_{i}"] = fastest.mean(RMSE) if fastest else math.nan
-            raw[f"setting_{i}"] = _setting_text(fastest, swept) if fastest else None
+            raw[f"setting_{i}"] = an.labelled_setting(fastest, swept) if fastest else None
             if corrected:
                 raw[f"time_corrected_{i}"] = fastest.median(CORRECTED_TIME) if fastest else math.nan
             if fastest is not None:
