@@ -25,6 +25,7 @@ The five families, each computed by one function over the registry:
 
 from __future__ import annotations
 
+import hashlib
 import math
 import warnings
 from collections.abc import Callable, Collection, Mapping
@@ -453,9 +454,25 @@ class _Calibration:
         scored = mask & np.isfinite(estimate)
         self.a: np.ndarray = np.clip(estimate[scored].astype(np.float64), 0.0, 1.0)
         self.r: np.ndarray = reference[scored].astype(np.float64)
+        # The search raises A to 177 powers. Many images hold few distinct values (under a hundred for
+        # HBAO 4 x 4 over 11,000 pixels): there each power is taken of those and gathered back, the same
+        # A^p element for element (power is elementwise), for a fraction of the pow calls. Where most
+        # values are distinct the gather would cost more than it saves, and A itself is raised.
+        values, where = np.unique(self.a, return_inverse=True)
+        self._values: np.ndarray = values if 2 * values.size < self.a.size else self.a
+        self._where: np.ndarray | None = where.ravel() if 2 * values.size < self.a.size else None
 
     def mse(self, log_p: float) -> float:
-        return float(np.mean((self.a ** (2.0**log_p) - self.r) ** 2))
+        # np.mean's own steps (the pairwise sum, then one division by the count) without its checks,
+        # which cost as much as the arithmetic over a small view; in place, the same values
+        d = self._values ** (2.0**log_p)
+        if self._where is not None:
+            d = np.take(d, self._where)
+        elif d is self._values:  # never written to in place
+            d = d.copy()
+        np.subtract(d, self.r, out=d)
+        np.multiply(d, d, out=d)
+        return float(np.add.reduce(d)) / d.size if d.size else math.nan
 
     @cached_property
     def log_p(self) -> float | None:
@@ -848,9 +865,14 @@ def region_masks(mask: np.ndarray, view_depth: np.ndarray | None) -> dict[str, n
     """The pixel sets of the regions (subsets of ``mask``), by name in ``REGIONS``; the depth regions
     (``edges``, ``far``) are None when ``view_depth`` is None."""
     mask = np.asarray(mask, dtype=bool)
+    depth = None if view_depth is None else np.asarray(view_depth, dtype=np.float64)
+    regions = _per_view("regions", _region_masks, mask, depth)
+    return {name: None if region is None else region.copy() for name, region in regions.items()}
+
+
+def _region_masks(mask: np.ndarray, depth: np.ndarray | None) -> dict[str, np.ndarray | None]:
     regions: dict[str, np.ndarray | None] = {"edges": None, "far": None, "border": _border(mask.shape) & mask}
-    if view_depth is not None:
-        depth = np.asarray(view_depth, dtype=np.float64)
+    if depth is not None:
         # A hit pixel without a usable depth (non-finite or not in front of the camera) is neither
         # scored as far nor used as a neighbour's depth: it counts as background for the edge test.
         valid = mask & np.isfinite(depth) & (depth > 0.0)
@@ -950,13 +972,47 @@ def _filled_images(
     estimates on hit pixels get the reference value; those pixels are left out of the averages
     anyway, and are reported by ``nan_count``.
     """
+    filled_reference = _per_view("filled reference", _filled_reference, reference, mask).copy()
+    filled_estimate = np.where(mask & finite, estimate, filled_reference)
+    return filled_estimate, filled_reference
+
+
+def _filled_reference(reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The reference with every pixel off ``mask`` given the value of the nearest hit pixel."""
     from scipy import ndimage  # scipy is a dependency of scikit-image
 
     # For every pixel, the index of the nearest hit pixel (itself for a hit pixel).
     nearest = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
-    filled_reference = reference[nearest[0], nearest[1]]
-    filled_estimate = np.where(mask & finite, estimate, filled_reference)
-    return filled_estimate, filled_reference
+    return reference[nearest[0], nearest[1]]
+
+
+# What every row of a view computes again from the same arrays (its mask, reference and depth: the
+# regions, the filled reference), kept by a digest of those arrays' bytes, dtypes and shapes, so a row
+# gets exactly what computing it again would give. A run scores its rows view by view; a few views'
+# worth is kept, the oldest dropped first.
+_VIEW_CACHE: dict[bytes, Any] = {}
+_VIEW_CACHE_SIZE = 16
+
+
+def _per_view(what: str, compute: Callable[..., Any], *arrays: np.ndarray | None) -> Any:
+    """``compute(*arrays)``, from _VIEW_CACHE when the same arrays were seen (callers copy what they
+    hand on: the cached value is never written to)."""
+    digest = hashlib.blake2b(what.encode(), digest_size=20)
+    for a in arrays:
+        if a is None:
+            digest.update(b"\0none")
+            continue
+        a = np.ascontiguousarray(a)
+        digest.update(f"\0{a.dtype.str}{a.shape}".encode())
+        digest.update(a.data)
+    key = digest.digest()
+    value = _VIEW_CACHE.get(key)
+    if value is None:
+        value = compute(*arrays)
+        while len(_VIEW_CACHE) >= _VIEW_CACHE_SIZE:
+            _VIEW_CACHE.pop(next(iter(_VIEW_CACHE)))
+        _VIEW_CACHE[key] = value
+    return value
 
 
 def _ssim(filled_estimate: np.ndarray, filled_reference: np.ndarray, scored: np.ndarray) -> float:

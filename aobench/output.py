@@ -9,6 +9,8 @@ import numpy as np
 
 from aobench.fileio import atomic_write
 
+PNG_LEVEL = 1  # zlib level of the PNGs (see accessibility_png)
+
 
 def write_accessibility(path: Path, accessibility: np.ndarray, metadata: dict) -> Path:
     """``.npz``: ``accessibility`` (H x W float32, NaN on background) and ``metadata`` (JSON);
@@ -22,7 +24,9 @@ def write_accessibility(path: Path, accessibility: np.ndarray, metadata: dict) -
 
 def accessibility_png(accessibility: np.ndarray) -> bytes:
     """The PNG of ``write_accessibility``: grey levels, alpha 0 on background (NaN). Pillow directly:
-    imageio's plugin machinery cost three times the encoding itself, once per image of a run folder."""
+    imageio's plugin machinery cost three times the encoding itself, once per image of a run folder.
+    zlib level 1 (Pillow's default is 6): a third of the time for about 10 % more bytes on aobench's
+    images; the pixels are the same (docs/measurements.md)."""
     import io
 
     from PIL import Image
@@ -31,5 +35,5 @@ def accessibility_png(accessibility: np.ndarray) -> bytes:
     grey = np.round(np.clip(np.nan_to_num(accessibility), 0, 1) * 255).astype(np.uint8)
     rgba = np.stack([grey, grey, grey, np.where(hit, 255, 0).astype(np.uint8)], axis=-1)
     buffer = io.BytesIO()
-    Image.fromarray(rgba, mode="RGBA").save(buffer, format="PNG")
+    Image.fromarray(rgba, mode="RGBA").save(buffer, format="PNG", compress_level=PNG_LEVEL)
     return buffer.getvalue()

@@ -36,20 +36,34 @@ DEFAULT_SCENES = tuple(sorted(p.stem for p in (ROOT / "scenes").glob("*.yaml")))
 
 
 def load_baseline(tree: Path):
-    """The height-field module of another tree (a numba kernel beside it), imported from its files
-    under names of its own, so both tracers run in this process."""
+    """The height-field module of another tree (a numba kernel or a depth mesh beside it), imported
+    from its files under names of its own, so both tracers run in this process."""
     kernel_file = tree / "aobench" / "reference" / "heightfield_kernel.py"
     if kernel_file.exists():
         spec = importlib.util.spec_from_file_location("aobench.reference.heightfield_kernel", kernel_file)
         kernel = importlib.util.module_from_spec(spec)
         sys.modules["aobench.reference.heightfield_kernel"] = kernel  # what its tracer imports
         spec.loader.exec_module(kernel)
-    spec = importlib.util.spec_from_file_location(
-        "baseline_heightfield", tree / "aobench" / "reference" / "heightfield.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["baseline_heightfield"] = module
-    spec.loader.exec_module(module)
+    mesh_file = tree / "aobench" / "reference" / "heightfield_mesh.py"
+    ours = sys.modules.get("aobench.reference.heightfield_mesh")
+    if mesh_file.exists():  # its own surface, bound while its tracer is imported
+        spec = importlib.util.spec_from_file_location("baseline_heightfield_mesh", mesh_file)
+        mesh = importlib.util.module_from_spec(spec)
+        sys.modules["baseline_heightfield_mesh"] = mesh
+        spec.loader.exec_module(mesh)
+        sys.modules["aobench.reference.heightfield_mesh"] = mesh
+    try:
+        spec = importlib.util.spec_from_file_location(
+            "baseline_heightfield", tree / "aobench" / "reference" / "heightfield.py"
+        )
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["baseline_heightfield"] = module
+        spec.loader.exec_module(module)
+    finally:
+        if ours is not None:
+            sys.modules["aobench.reference.heightfield_mesh"] = ours
+        elif mesh_file.exists():
+            del sys.modules["aobench.reference.heightfield_mesh"]
     return module
 
 
@@ -92,10 +106,20 @@ def _setup(name: str, resolution, definition, baseline, ctx):
         ].sum()
     )
     info["hf_certify_s"] = time.perf_counter() - t0
-    if baseline is not None:
+    if baseline is not None and hasattr(baseline, "depth_surface"):  # the numba tracer
         surface = baseline.depth_surface(gbuffer, cam, math.inf)
         old = baseline.HeightfieldTracer(surface, definition, "open")
         runs["baseline"] = lambda i: old.ao_pass(spp, i, 0, 1 << 22)[1]
+    elif baseline is not None:  # a depth-mesh tracer: its build (certification included) timed too
+        t0 = time.perf_counter()
+        old = baseline.HeightfieldTracer(gbuffer, cam, definition, math.inf, "open")
+        info["base_init_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        hf_full = HeightfieldTracer(gbuffer, cam, definition, math.inf, "open")
+        info["hf_init_s"] = time.perf_counter() - t0
+        info["base_certified"], info["hf_full_certified"] = int(old.certified.sum()), int(hf_full.certified.sum())
+        everything = old.hits  # every hit pixel, as for the others
+        runs["baseline"] = lambda i: baseline.ao_pass(old.mi_scene, everything, definition, spp, i, 0)[1]
     return runs, info
 
 
@@ -136,6 +160,8 @@ def rays_per_second(names, resolution, rounds: int, baseline) -> list[dict]:
             text += f"{r['median']:>8.2f} [{r['ci'][0]:.2f}, {r['ci'][1]:.2f}]"
         text += f"  {info['hf_triangles']} tris ({info['hf_walls']} walls), build {info['hf_build_s']:.2f} s"
         text += f" + certify {info['hf_certify_s']:.2f} s"
+        if "base_init_s" in info:
+            text += f"; whole set-up {info['hf_init_s']:.2f} s, baseline {info['base_init_s']:.2f} s"
         text += f", load {min(loads):.2f}-{max(loads):.2f}"
         print(text, flush=True)
     return out

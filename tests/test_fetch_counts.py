@@ -243,3 +243,133 @@ def test_run_rows_carry_the_counted_cost(tmp_path):
     assert hbao["fetches_px_mean"] == hbao["fetches_px_max"] == 18
     traced = table[table["method"] == "pathtraced"].iloc[0]
     assert math.isnan(traced["fetches_px_mean"]) and "Mitsuba" in traced["cost_note"]
+
+
+# ---------------------------------------------------------------- pipelines: post passes and extra passes
+
+
+def _on_screen_taps(n: int, radius: int) -> np.ndarray:
+    """Per coordinate 0..n-1: how many of the offsets -radius..radius (0 included) stay inside 0..n-1."""
+    x = np.arange(n)
+    return np.minimum(x + radius, n - 1) - np.maximum(x - radius, 0) + 1
+
+
+def _pipeline_counts(ctx, method, params, post, resolution=(40, 30)):
+    cls = REGISTRY.get(method)
+    scene, cam = _plane(resolution)
+    channels = tuple(dict.fromkeys([*cls.channels, *(c for name, _ in post for c in REGISTRY.get(name).channels)]))
+    frame = make_frame(scene, cam, DEFINITION, channels, ctx)
+    try:
+        resolved = cls.resolve(params, DEFINITION)
+        stages = [(REGISTRY.get(n)(), REGISTRY.get(n).resolve(p, DEFINITION)) for n, p in post]
+        instance = cls()
+        counts = count_fetches(instance, frame, resolved, post=stages)
+        pipeline, own = cost.pipeline_cost_columns(instance, frame, resolved, stages)
+        return counts, pipeline, own, frame.gbuffer
+    finally:
+        frame.release()
+
+
+@pytest.mark.parametrize("radius", [1, 3])
+def test_a_bilateral_post_pass_adds_its_taps(ctx, radius):
+    """From methods/bilateral/bilateral.frag.glsl: each of its two draws (x, then y) reads the pixel's
+    depth (aob_pixel) and source texel once, then per on-screen tap i = 1..RADIUS each side one depth
+    texel and, the tap being a surface (every texel of this plane is), one source texel. So at a
+    pixel with t on-screen taps along the draw's axis: 1 + t of each; 2 + 4 RADIUS inside the border."""
+    w, h = 40, 30
+    counts, pipeline, own, g = _pipeline_counts(
+        ctx, "hbao", {"directions": 4, "steps": 3, "jitter": "none"}, [("bilateral", {"radius": radius})], (w, h)
+    )
+    assert g.mask.all()
+    tx = _on_screen_taps(w, radius) - 1  # taps besides the pixel itself, along x (columns)
+    ty = _on_screen_taps(h, radius) - 1  # along y (rows; symmetric, so top-first and bottom-first agree)
+    per_pixel = 1 + tx[None, :] + 1 + ty[:, None]  # draw x plus draw y, of one sampler
+    for sampler in ("u_source", "u_view_depth"):
+        np.testing.assert_array_equal(counts.per_sampler[f"bilateral: {sampler}"], per_pixel)
+    interior = per_pixel[radius:-radius, radius:-radius]
+    assert np.all(interior == 2 + 4 * radius)
+    # the method's own counts are untouched: HBAO 4 x 3 reads 1 + 12 depth texels and 1 normal
+    assert own["fetches_px_mean"] == 14 and own["fetches_px_depth"] == 13
+    added = 2 * per_pixel.mean()
+    assert pipeline["fetches_px_mean"] == pytest.approx(14 + added, rel=1e-12)
+    assert pipeline["fetches_px_depth"] == pytest.approx(13 + per_pixel.mean(), rel=1e-12)
+    assert pipeline["fetches_px_max"] == 14 + 2 * (2 + 4 * radius)
+    assert json.loads(pipeline["fetches_px_textures"])["bilateral: u_source"] == pytest.approx(per_pixel.mean())
+    assert pipeline["cost_note"] is None and own["cost_note"] is None
+    # two draws of the bilateral shader on top of HBAO's
+    assert pipeline["shader_instructions"] > own["shader_instructions"]
+
+
+@pytest.mark.parametrize(("kernel", "radius"), [("3x3", 1), ("5x5", 2)])
+def test_an_edge_aware_post_pass_reads_its_square_kernel_each_iteration(ctx, kernel, radius):
+    """From methods/edge_aware/edge_aware.frag.glsl: per iteration the pixel's depth (aob_pixel), then
+    per on-screen tap of the (2 r + 1)^2 square (the centre included) one depth and one source texel:
+    (2 r + 1)^2 + 1 depth and (2 r + 1)^2 source texels inside the border, twice for 2 iterations."""
+    w, h = 24, 18
+    counts, pipeline, own, _ = _pipeline_counts(
+        ctx, "hbao", {"directions": 2, "steps": 2, "jitter": "none"},
+        [("edge_aware", {"kernel": kernel, "iterations": 2})], (w, h),
+    )  # fmt: skip
+    taps = _on_screen_taps(h, radius)[:, None] * _on_screen_taps(w, radius)[None, :]
+    np.testing.assert_array_equal(counts.per_sampler["edge_aware: u_source"], 2 * taps)
+    np.testing.assert_array_equal(counts.per_sampler["edge_aware: u_view_depth"], 2 * (1 + taps))
+    assert counts.per_sampler["edge_aware: u_source"].max() == 2 * (2 * radius + 1) ** 2
+    assert pipeline["fetches_px_mean"] == pytest.approx(own["fetches_px_mean"] + 2 * (1 + 2 * taps.mean()))
+
+
+def test_two_post_passes_each_count_on_the_output_before_them(ctx):
+    """A pipeline of two bilateral passes: the second is counted apart (``bilateral#2``), and adds what
+    the first does (its reads do not depend on the values it reads)."""
+    counts, pipeline, own, _ = _pipeline_counts(
+        ctx, "hbao", {"directions": 2, "steps": 2, "jitter": "none"},
+        [("bilateral", {"radius": 2}), ("bilateral", {"radius": 2})], (20, 16),
+    )  # fmt: skip
+    np.testing.assert_array_equal(
+        counts.per_sampler["bilateral: u_source"], counts.per_sampler["bilateral#2: u_source"]
+    )
+    first = counts.mean("u_source") / 2  # both passes' u_source, the same per pass
+    assert pipeline["fetches_px_mean"] == pytest.approx(own["fetches_px_mean"] + 4 * first)  # source and depth alike
+
+
+def test_sao_counts_its_depth_mip_chain(ctx):
+    """SAO's chain (methods/sao/__init__.py _LEVEL0, _DOWNSAMPLE: one read per texel of each level it
+    writes, no loop) reads W x H view-depth texels and, for levels 1..5, level m - 1 once per texel of
+    level m: spread over the hit pixels (all of them on this plane), (W H + sum of the levels' texels) / (W H)."""
+    from aobench_methods.sao import MAX_MIP_LEVEL
+
+    w, h = 40, 30
+    counts, pipeline, _, g = _pipeline_counts(ctx, "sao", {"samples": 5}, [], (w, h))
+    levels = sum(max(w >> m, 1) * max(h >> m, 1) for m in range(1, MAX_MIP_LEVEL + 1))
+    chain = counts.per_sampler["depth mip chain: u_view_depth"][g.mask]
+    np.testing.assert_allclose(chain, 1.0)
+    np.testing.assert_allclose(counts.per_sampler["depth mip chain: levels"][g.mask], levels / (w * h))
+    fragment = sum(a for k, a in counts.per_sampler.items() if not k.startswith("depth mip chain"))
+    assert pipeline["fetches_px_mean"] == pytest.approx(fragment.mean() + 1 + levels / (w * h))
+    assert "compute dispatches" in pipeline["cost_note"]  # its instruction count is the AO pass's alone
+
+
+def test_a_post_pass_that_cannot_be_counted_leaves_the_pipeline_without_a_count(ctx, monkeypatch):
+    """Not a part of the pipeline's count as if it were the whole: NaN and the reason; the method's own
+    counts (its own row) stay, HBAO 2 x 2's 1 + 4 depth texels and 1 normal."""
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("no counting build here")
+
+    monkeypatch.setattr(cost, "_count_post", fails)
+    _, pipeline, own, _ = _pipeline_counts(
+        ctx, "hbao", {"directions": 2, "steps": 2, "jitter": "none"}, [("bilateral", {"radius": 2})], (16, 12)
+    )
+    assert math.isnan(pipeline["fetches_px_mean"]) and math.isnan(pipeline["fetches_px_depth"])
+    assert "post pass 'bilateral'" in pipeline["cost_note"] and "no counting build here" in pipeline["cost_note"]
+    assert own["fetches_px_mean"] == 6 and own["cost_note"] is None
+    assert pipeline["shader_instructions"] > own["shader_instructions"]  # the static count does not need the run
+
+
+def test_sao_then_a_blur_keeps_the_chain_in_the_method_s_own_counts(ctx):
+    """The method's own row (the stage a pipeline stores apart) keeps SAO's chain; the pipeline adds the
+    blur's reads to it."""
+    counts, pipeline, own, _ = _pipeline_counts(ctx, "sao", {"samples": 5}, [("bilateral", {"radius": 1})], (24, 18))
+    assert "depth mip chain: levels" in json.loads(own["fetches_px_textures"])
+    blur = sum(np.mean(a) for k, a in counts.per_sampler.items() if k.startswith("bilateral: "))
+    assert pipeline["fetches_px_mean"] == pytest.approx(own["fetches_px_mean"] + blur)
+    assert "compute dispatches" in own["cost_note"] and "compute dispatches" in pipeline["cost_note"]

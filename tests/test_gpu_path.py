@@ -126,7 +126,7 @@ def test_the_report_ranks_by_fetches_when_asked(run_dir, tmp_path, capsys):
     md = (tmp_path / "f" / "report.md").read_text()
     assert "Cost axis: texture fetches per hit pixel" in md and "fetches/px" in md
     # the budgets are powers of two around the counts: hbao 2 x 2 reads 1 + 4 depth and 1 normal texel
-    assert "<= 4 fetches/px" in md or "<= 8 fetches/px" in md
+    assert "budget (fetches/px)" in md and ("| <= 4 |" in md or "| <= 8 |" in md)
     assert main(["report", str(run_dir), "--out", str(tmp_path / "t")]) == 0
     md = (tmp_path / "t" / "report.md").read_text()
     assert "Time and fetches per pixel" in md and "Cost axis" not in md

@@ -97,8 +97,9 @@ def test_terrain_seen_from_above_matches_the_path_traced_reference(ctx, scene_di
     holds every occluder and the two references must agree within their noise (independent seeds).
     The field of view is narrowed until a mesh cell (20 / 192 units) spans 4.9 and 7.3 pixels:
     the buffer then resolves the mesh's facets, whose edges the joined surface follows to within a
-    pixel (at 2.4 pixels a cell the mean error is still +3e-3, docs/definition.md, "Known limits"). Measured: 99.94% and 100%
-    of pixels within 4 standard errors, mean z +0.84 and +1.07."""
+    pixel (at 2.4 pixels a cell the mean error is still +3e-3, docs/definition.md, "Known limits"). Measured with the
+    G-buffer's geometric normal: 100% and 100% of pixels within 4 standard errors, mean error -1.0 and +0.8 of its
+    standard error (with the normal reconstructed from the depths: 99.89% and 100%, +1.4 and +1.3)."""
     scene = load_scene(scene_dir / "terrain.yaml")
     cam = dataclasses.replace(scene.camera("top"), resolution=(size, size), fov_y=fov_y)
     hf = trace_heightfield(render_gbuffer(ctx, scene, cam), cam, definition, target_stderr=0.01, seed=1)
@@ -121,7 +122,7 @@ def test_inside_the_dome_the_height_field_reads_what_hbao_converges_to(ctx, scen
     scene = load_scene(scene_dir / "dome.yaml")
     cam = dataclasses.replace(scene.camera("inside"), resolution=(64, 64))
     definition = AODefinition(2.0, "linear", "uniform")
-    frame = make_frame(scene, cam, definition, HBAO.channels, ctx)
+    frame = make_frame(scene, cam, definition, (*HBAO.channels, "view_normal_geo"), ctx)  # and the reference's
     hf = trace_heightfield(frame.gbuffer, cam, definition, target_stderr=0.004)
     centre = hf.accessibility[30:34, 30:34].mean()
     print(f"dome from inside: height-field reference at the floor centre {centre:.4f}, closed form 0.5")
@@ -201,28 +202,78 @@ def test_cli_writes_the_reference_format(tmp_path, scene_dir, capsys):
         assert needle in capsys.readouterr().err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the geometric normal reconstructed from the depths misses its facet next to facet edges: "
-    "measured 95.5% within 4 standard errors here, 96.3% at 64 x 64 with fov 5 (99.7% there with the mesh's own facet normals); "
-    "docs/definition.md, 'Known limits'",
-)
+def _within_4_standard_errors(ctx, scene, cam, definition, nearest: float, keep_min: int) -> float:
+    """The fraction of the scored pixels (farther than R projected from the border, R seen from
+    ``nearest``, the eye's distance to the terrain's highest point) where the height-field reference and the
+    path-traced one, each at a mean standard error of 0.002 with its own seed (independent errors),
+    lie within 4 combined standard errors of each other."""
+    hf = trace_heightfield(render_gbuffer(ctx, scene, cam), cam, definition, target_stderr=0.002, seed=1)
+    ref = trace_reference(scene, cam, definition, target_stderr=0.002, seed=2)
+    margin = math.ceil(definition.radius * cam.focal_px / nearest) + 1
+    keep = _interior(hf.mask & ref.mask, margin)
+    assert keep.sum() > keep_min and ref.accessibility[keep].min() < 0.9  # occluded pixels are scored
+    diff = hf.accessibility[keep] - ref.accessibility[keep]
+    z = np.abs(diff) / np.sqrt(hf.stderr[keep] ** 2 + ref.stderr[keep] ** 2)
+    within = float(np.mean(z < 4))
+    print(f"{within:.4f} of {keep.sum()} pixels within 4 standard errors, mean error {diff.mean():+.2e}")
+    return within
+
+
 def test_terrain_from_above_agrees_with_the_mesh_at_target_stderr_0002(ctx, scene_dir):
     """scenes/terrain.yaml from above at 48 x 48 with fov 4 degrees, so a terrain cell (20 / 192
     units) spans 5.1 pixels and the depth buffer resolves the mesh: at a mean standard error of 0.002
-    (both references, independent seeds) at least 99.5% of the scored pixels (farther than R
-    projected from the border) lie within 4 combined standard errors of the path-traced reference."""
+    (both references, independent seeds) at least 99.5% of the scored pixels lie within 4 combined
+    standard errors of the path-traced reference. The geometric normal cutting each hemisphere is the
+    rasterized triangle's (the G-buffer's view_normal_geo). Measured 99.65% (2 of 576 pixels outside;
+    95.49% with the normal reconstructed from the depths): the camera's axis passes through a mesh
+    vertex, so the pixel centres on the image's diagonal lie on the cells' diagonal edges, where the
+    rasterizer and the ray tracer may pick different facets (15 of the 576 here) and the hemispheres
+    differ by the lune between the facets; one of the two pixels outside is such a pixel."""
     scene = load_scene(scene_dir / "terrain.yaml")
     cam = dataclasses.replace(scene.camera("top"), resolution=(48, 48), fov_y=4.0)
-    definition = AODefinition(0.2, "linear", "uniform")
-    hf = trace_heightfield(render_gbuffer(ctx, scene, cam), cam, definition, target_stderr=0.002, seed=1)
-    ref = trace_reference(scene, cam, definition, target_stderr=0.002, seed=2)
-    margin = math.ceil(definition.radius * cam.focal_px / (14 - 1.5)) + 1  # the terrain's peaks lie below 1.5
-    keep = _interior(hf.mask & ref.mask, margin)
-    assert keep.sum() > 500 and ref.accessibility[keep].min() < 0.95
-    z = np.abs(hf.accessibility[keep] - ref.accessibility[keep]) / np.sqrt(hf.stderr[keep] ** 2 + ref.stderr[keep] ** 2)
-    within = float(np.mean(z < 4))
-    print(f"terrain 48 x 48, fov 4: {within:.4f} of {keep.sum()} pixels within 4 standard errors")
+    assert 20 / 192 * cam.focal_px / 14 > 5  # pixels per cell at the terrain's mean height
+    within = _within_4_standard_errors(ctx, scene, cam, AODefinition(0.2, "linear", "uniform"), 14 - 1.5, 500)
+    assert within >= 0.995
+
+
+def test_another_terrain_from_above_agrees_with_the_mesh_at_target_stderr_0002(ctx):
+    """The same criterion on a terrain not shipped (another seed, size, cell count, amplitude and
+    noise), seen through a 56 x 40 camera whose axis passes through no mesh vertex: a cell (6 / 40
+    units) spans 5.3 to 6.2 pixels. Measured 99.72% of 720 pixels within 4 standard errors (96.53%
+    with the normal reconstructed from the depths), mean error -1.1e-4."""
+    eye = [0.37, 10.0, -0.21]
+    scene = scene_from_dict(
+        {
+            "objects": [
+                {
+                    "shape": "heightfield",
+                    "size": [6, 6],
+                    "cells": 40,
+                    "amplitude": 0.8,
+                    "frequency": 2,
+                    "octaves": 5,
+                    "gain": 0.5,
+                    "seed": 23,
+                    "normals": "vertex",
+                }
+            ],
+            "cameras": [
+                {
+                    "name": "down",
+                    "eye": eye,
+                    "target": [eye[0], 0.0, eye[2]],
+                    "up": [0, 0, -1],
+                    "fov_y": 6.0,
+                    "resolution": [56, 40],
+                    "near": 1,
+                    "far": 20,
+                }
+            ],
+        }
+    )
+    cam = scene.camera()
+    assert 6 / 40 * cam.focal_px / (10 + 0.8) > 5  # pixels per cell at the lowest point
+    within = _within_4_standard_errors(ctx, scene, cam, AODefinition(0.2, "linear", "uniform"), 10 - 0.8, 600)
     assert within >= 0.995
 
 
@@ -243,3 +294,70 @@ def test_certified_pixels_read_what_the_mesh_reads(ctx, scene_dir):
     both = certified & ref.mask
     assert np.all(ref.accessibility[both] >= 1.0 - 4 * np.maximum(ref.stderr[both], 1e-9))
     assert hf.rays == hf.passes * hf.spp_per_pass * (hf.mask.sum() - hf.certified_pixels)
+
+
+def test_certification_queries_agree_with_a_query_of_every_pixel():
+    """_near_centres answers most pixels from bounds by their neighbours' nearest centres (the
+    distance to the nearest centre is 1-Lipschitz): its answers must equal those of a k-d query of
+    every pixel (independent computation), on a plane of pixels under scattered centres and under
+    a shell of centres at about one distance from the pixels (the dome seen from inside)."""
+    from scipy.spatial import cKDTree
+
+    from aobench.reference.heightfield import _near_centres
+
+    rng = np.random.default_rng(7)
+    h, w = 48, 64
+    jj, ii = np.mgrid[0:h, 0:w]
+    keep = rng.random((h, w)) < 0.9  # pixels off the plane leave holes in the grid
+    jj, ii = jj[keep], ii[keep]
+    q = np.stack([ii * 0.05, jj * 0.05, rng.normal(0, 1e-3, len(ii))], axis=1)
+    reach = 0.3 + 0.1 * rng.random(len(q))
+    scattered = rng.random((400, 3)) * [3.2, 2.4, 0.6] + [0, 0, 0.05]
+    direction = rng.normal(size=(4000, 3))
+    direction[:, 2] = np.abs(direction[:, 2])
+    shell = [1.6, 1.2, 0.0] + 1.0 * direction / np.linalg.norm(direction, axis=1)[:, None]
+    for centres, r_max in ((scattered, 0.1), (shell, 0.25)):
+        tree = cKDTree(centres)
+        bound = float(reach.max()) + r_max
+        dist, _ = tree.query(q, k=1, distance_upper_bound=bound)
+        expected = dist - r_max < reach
+        got = _near_centres(tree, centres, q, (jj, ii), reach, r_max, bound, (h, w))
+        assert 0 < expected.sum() < len(q)
+        assert np.array_equal(got, expected)
+
+
+def test_plane_spheres_keep_every_class_and_every_near_centre():
+    """_plane_spheres counts the parts of triangles far from every pixel instead of splitting them:
+    each class's largest radius must still be that of every sphere _bounding_spheres makes (without
+    the pruning: an independent computation of the same split), and every sphere centre within the
+    grid's cell of a pixel must be among the class's centres."""
+    from aobench.reference.heightfield import _bounding_spheres, _plane_spheres
+
+    rng = np.random.default_rng(3)
+    q = np.stack([rng.random(500) * 4, rng.random(500) * 4, np.zeros(500)], axis=1)  # the plane z = 0
+    corner = rng.random((300, 3)) * [12, 12, 3] - [4, 4, 0]
+    tri = corner[:, None, :] + rng.normal(0, 1, (300, 3, 3)) * rng.choice([0.05, 0.6, 2.5], (300, 1, 1))
+    height = tri[..., 2].max(axis=1)
+    harmful = height > 1e-3
+    tri, height = tri[harmful], height[harmful]
+    tau = np.full(len(q), 2.0**-22)
+    largest, reach_max = 0.5, 1.0 + 1e-6
+    classes = _plane_spheres(tri, height, q, reach_max, tau, largest, 1 << 22)
+    r, cen, parent = _bounding_spheres(tri, largest, 1 << 22)
+    bucket = np.clip(np.ceil(np.log2(np.maximum(r, 1e-30) / largest) / 2), -3, 0)
+    level = np.clip(np.ceil(np.log2(height[parent])), math.floor(math.log2(tau.min())), math.ceil(math.log2(tau.max())) + 1)
+    cell = 1.25 * (reach_max + largest)
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(q).query(cen, k=1)[0] <= cell
+    expected = {}
+    for key in sorted(set(zip(bucket, level, strict=True))):
+        mine = (bucket == key[0]) & (level == key[1])
+        expected[key] = (float(r[mine].max()), cen[mine & near])
+    assert len(classes) == len(expected)
+    for centres, r_max, top in classes:
+        matches = [k for k, (rm, _) in expected.items() if k[1] == top and rm == r_max]
+        assert len(matches) == 1, (top, r_max)
+        wanted = expected.pop(matches[0])[1]
+        have = {tuple(c) for c in centres}
+        assert all(tuple(c) in have for c in wanted)

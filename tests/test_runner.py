@@ -73,10 +73,35 @@ def test_sweeps_expand_with_zip_groups_and_products(tmp_path):
     ]
     assert len(plan.views) == 2 and len(plan.gbuffers) == 2 and len(plan.references) == 2
     assert len(plan.runs) == 2 * (4 + 2 + 2)
-    # the G-buffer holds the union of the channels the methods read, and only that
-    assert plan.gbuffers[0].channels == ("view_depth", "view_normal")
+    # the G-buffer holds the union of the channels the methods and the height-field reference read, and only that
+    assert plan.gbuffers[0].channels == ("view_depth", "view_normal", "view_normal_geo")
     only_pt = make_plan(_experiment(tmp_path, methods=[{"name": "pathtraced", "params": {"spp": 2}}]))
     assert only_pt.gbuffers[0].channels == ()
+
+
+def test_the_code_that_fills_a_stored_entry_keys_it(tmp_path, monkeypatch):
+    """A run entry stores the counted cost columns beside the image and the times, so a change to the
+    counting code (aobench/cost.py) plans every run anew, and leaves the G-buffers' keys alone (the
+    planner hashes the package's sources: a copy of them, one file edited, is planned against)."""
+    import shutil
+
+    from aobench.experiment.plan import planner
+
+    package = tmp_path / "package"
+    shutil.copytree(planner.PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(planner, "PACKAGE", package)
+    planner.code_hash.cache_clear()
+    spec = _experiment(tmp_path)
+    try:
+        before = make_plan(spec, renderer="test renderer")
+        with open(package / "cost.py", "a") as f:
+            f.write("\n# edited\n")
+        planner.code_hash.cache_clear()
+        after = make_plan(spec, renderer="test renderer")
+    finally:
+        planner.code_hash.cache_clear()
+    assert {j.key for j in before.gbuffers} == {j.key for j in after.gbuffers}
+    assert not {j.key for j in before.runs} & {j.key for j in after.runs}
 
 
 def test_dry_run_prints_the_plan_and_renders_nothing(tmp_path, capsys):

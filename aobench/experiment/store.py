@@ -10,6 +10,12 @@ their checksum (a bit flip, an edit in place) is reported on stderr, removed, an
 so the caller recomputes it; a damaged entry never crashes a run and is never used (docs/experiments.md,
 "The cache heals"). Two workers finishing the same task write identical content; the last rename wins.
 
+Arrays are stored as a ZIP of .npy members deflated at zlib level 1 (``np.load`` reads it as any
+.npz): float images barely compress past level 1, which writes them in about half the time of
+numpy's level 6. An entry's arrays are decoded once per process: a later read of the same bytes
+(the view's reference, read by every row of the view) still reads and checks them against their
+checksum, then copies the arrays decoded the first time instead of inflating them again.
+
 ``reads``, when a dict, records every entry read intact (the SHA-256 of its JSON, which holds the
 checksums of its other files) and every presence check: what a cached rerun's replay record lists
 (aobench/experiment/record/replay.py).
@@ -34,6 +40,14 @@ if TYPE_CHECKING:
 
 KINDS = ("gbuffer", "reference", "run", "score")
 
+# zlib level of the arrays' deflate (docs/architecture.md, "The store"): 1 costs 10 to 25 % more bytes
+# than numpy's 6 on aobench's images and half the time (docs/measurements.md)
+NPZ_LEVEL = 1
+
+# Decoded arrays kept per process, by the SHA-256 of their .npz bytes, up to this many bytes of arrays
+# (a default run's distinct references, G-buffers and limits fit many times over).
+DECODED_BYTES = 64 << 20
+
 
 def content_key(*parts: Any) -> str:
     """SHA-256 of a canonical JSON rendering of ``parts`` (dicts sorted by key)."""
@@ -51,6 +65,21 @@ class Entry:
     npz: bytes | None
     preview: bytes | None = None
     digest: str = ""
+
+
+def npz_bytes(arrays: dict[str, Any]) -> bytes:
+    """``arrays`` as .npz bytes, deflated at NPZ_LEVEL: ``np.savez_compressed``'s archive (one
+    ``<name>.npy`` member per array) at another zlib level."""
+    import zipfile
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_LEVEL) as archive:
+        for name, value in arrays.items():
+            with archive.open(name + ".npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+    return buffer.getvalue()
 
 
 def _read(path: str) -> bytes:
@@ -71,6 +100,9 @@ class ArtifactStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self.reads: dict[tuple[str, str], str | bool] | None = None  # see the module's docstring
+        # npz SHA-256 -> the arrays decoded from those bytes, oldest first (see the module's docstring)
+        self._decoded: dict[str, dict[str, np.ndarray]] = {}
+        self._decoded_bytes = 0
 
     def _stem(self, kind: str, key: str) -> str:
         """An entry's files less their suffix, as a string (a cached rerun reads hundreds of entries,
@@ -88,15 +120,10 @@ class ArtifactStore:
         return present
 
     def put(self, kind: str, key: str, arrays: dict[str, np.ndarray] | None, metadata: dict) -> Path:
-        import numpy as np
-
         base = self._base(kind, key)
         record = {**metadata, "key": key, "kind": kind, "created": time.time()}
         if arrays:
-            buffer = io.BytesIO()
-            # numpy's stub (>= 2.1) types **kwds as able to bind ``allow_pickle``; no entry array has that name
-            np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
-            data = buffer.getvalue()
+            data = npz_bytes(arrays)
             atomic_write(base.with_suffix(".npz"), lambda fh: fh.write(data))
             record["npz_sha256"] = hashlib.sha256(data).hexdigest()
         if arrays and "accessibility" in arrays:
@@ -162,15 +189,7 @@ class ArtifactStore:
             raise _Damaged(f"arrays unreadable ({exc.strerror or exc})") from None
         if hashlib.sha256(data).hexdigest() != digest:
             raise _Damaged("arrays do not match their checksum (truncated, flipped or edited)")
-        arrays = {}
-        try:
-            if decode:
-                import numpy as np
-
-                with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-                    arrays = {name: npz[name] for name in npz.files}
-        except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
-            raise _Damaged(f"arrays do not load ({type(exc).__name__}: {exc})") from None
+        arrays = self._decode(data, digest) if decode else {}
         preview = None
         if meta.get("png_sha256") is not None:
             try:
@@ -180,6 +199,28 @@ class ArtifactStore:
             if hashlib.sha256(preview).hexdigest() != meta["png_sha256"]:
                 raise _Damaged("preview does not match its checksum (truncated, flipped or edited)")
         return Entry(meta, arrays, data, preview, text_digest)
+
+    def _decode(self, data: bytes, digest: str) -> dict[str, np.ndarray]:
+        """The arrays of ``data`` (checked against ``digest`` already): copies of those decoded from
+        the same bytes before, or decoded now and kept. A copy each time: a caller may write to its
+        arrays, and the next reader gets what the bytes hold."""
+        import numpy as np
+
+        decoded = self._decoded.get(digest)
+        if decoded is None:
+            try:
+                with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                    decoded = {name: npz[name] for name in npz.files}
+            except Exception as exc:  # zipfile, zlib and numpy raise several types for a damaged archive
+                raise _Damaged(f"arrays do not load ({type(exc).__name__}: {exc})") from None
+            size = sum(a.nbytes for a in decoded.values())
+            if size <= DECODED_BYTES:
+                while self._decoded and self._decoded_bytes + size > DECODED_BYTES:
+                    oldest = next(iter(self._decoded))
+                    self._decoded_bytes -= sum(a.nbytes for a in self._decoded.pop(oldest).values())
+                self._decoded[digest] = decoded
+                self._decoded_bytes += size
+        return {name: a.copy(order="K") for name, a in decoded.items()}
 
     def remove(self, kind: str, key: str) -> None:
         base = self._base(kind, key)

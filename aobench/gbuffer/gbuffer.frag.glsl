@@ -1,6 +1,6 @@
 #version 430
-// Channels are compiled in on request (WITH_VIEW_DEPTH, WITH_VIEW_NORMAL) so a G-buffer holds
-// only what the experiment's methods declare they need.
+// Channels are compiled in on request (WITH_VIEW_DEPTH, WITH_VIEW_NORMAL, WITH_VIEW_NORMAL_GEO) so a
+// G-buffer holds only what the experiment's methods (and the height-field reference) need.
 uniform vec2 u_resolution;                 // width, height in pixels
 uniform vec2 u_tan_half_fov;               // tan(fov_x / 2), tan(fov_y / 2)
 uniform float u_near;
@@ -13,6 +13,9 @@ layout(location = VIEW_DEPTH_LOCATION) out float out_view_depth;
 #endif
 #ifdef WITH_VIEW_NORMAL
 layout(location = VIEW_NORMAL_LOCATION) out vec4 out_view_normal;
+#endif
+#ifdef WITH_VIEW_NORMAL_GEO
+layout(location = VIEW_NORMAL_GEO_LOCATION) out vec4 out_view_normal_geo;
 #endif
 
 void main() {
@@ -37,6 +40,14 @@ void main() {
 #endif
 #ifdef WITH_VIEW_DEPTH
     out_view_depth = z;
+#endif
+#ifdef WITH_VIEW_NORMAL_GEO
+    // The triangle's own plane (its geometric normal), turned to the camera by the same rule as the
+    // shading normal below, so for face-normal objects the two channels are the same value. A
+    // deferred renderer writes it from the same triangle as the depth; the height-field reference
+    // cuts each pixel's AO hemisphere with it, where the depths alone do not say which facet a pixel
+    // next to a facet edge lies on.
+    out_view_normal_geo = vec4(gl_FrontFacing ? v_plane.xyz : -v_plane.xyz, 0.0);
 #endif
 #ifdef WITH_VIEW_NORMAL
     // Two-sided surfaces: the normal faces the camera. The reference applies the same rule

@@ -21,8 +21,11 @@ from aobench.glsl import load_shader
 from aobench.runtime.gl import release_gl
 from aobench.scene import Camera, Scene
 
-CHANNELS = ("view_depth", "view_normal")
+CHANNELS = ("view_depth", "view_normal", "view_normal_geo")
 """Channels a method can ask for; the hit mask is always present."""
+
+VECTOR_CHANNELS = ("view_normal", "view_normal_geo")
+"""The channels that hold a unit vector per pixel (H x W x 3); the others one value (H x W)."""
 
 _HERE = Path(__file__).parent
 
@@ -49,15 +52,20 @@ class GBuffer:
     """Per-pixel surface data of one scene seen by one camera, rows top-first.
 
     ``view_depth`` is H x W float32, ``view_normal`` H x W x 3 float32 (unit, facing the
-    camera); both are NaN on background pixels and None when not asked for. The arrays are
-    read-only views: every method of a view reads the same G-buffer, so one that wrote into it would
-    change what the others and the scoring see (docs/plugins.md, "Inputs are read-only").
+    camera: the shading normal, interpolated vertex normals where the object has them) and
+    ``view_normal_geo`` H x W x 3 float32 (unit, facing the camera: the geometric normal of the
+    rasterized triangle, the plane the surface really has at the pixel centre; for face-normal
+    objects bit for bit ``view_normal``). Each is NaN on background pixels and None when not asked
+    for. The arrays are read-only views: every method of a view reads the same G-buffer, so one that
+    wrote into it would change what the others and the scoring see (docs/plugins.md, "Inputs are
+    read-only").
     """
 
     camera: Camera
     mask: np.ndarray
     view_depth: np.ndarray | None = None
     view_normal: np.ndarray | None = None
+    view_normal_geo: np.ndarray | None = None
     time_ms: float = float("nan")
 
     def __post_init__(self) -> None:
@@ -122,7 +130,8 @@ def triangle_soup(scene: Scene, camera: Camera) -> tuple[np.ndarray, np.ndarray,
     the plane; vertex-normal objects carry their vertex normals (interpolated and renormalised per
     pixel, as Mitsuba does). The plane (unit geometric normal n and offset c, n . p = c) is computed
     in float64 from the original triangle: the fragment shader intersects the pixel's ray with it
-    for the view depth. Huge triangles are cut to the view first (clip_huge_triangles).
+    for the view depth, and writes its n as the view_normal_geo channel. Huge triangles are cut to
+    the view first (clip_huge_triangles).
     """
     positions, normals, planes = [], [], []
     for obj in scene.objects:
@@ -181,7 +190,7 @@ class GBufferRenderer:
             # every triangle lies wholly outside the view (clip_huge_triangles dropped them all): nothing
             # to draw, and GL refuses an empty vertex buffer. The result is all background, as the
             # reference's is for such a camera (docs/cli.md, "Conventions").
-            empty = {c: np.full((h, w) if c == "view_depth" else (h, w, 3), np.nan, np.float32) for c in channels}
+            empty = {c: np.full((h, w, 3) if c in VECTOR_CHANNELS else (h, w), np.nan, np.float32) for c in channels}
             return GBuffer(camera=camera, mask=np.zeros((h, w), bool), time_ms=0.0, **empty)
         prog = self._program(channels, camera.far / camera.near > LOG_DEPTH_ABOVE)
         prog["u_projection"].write(camera.projection_matrix().T.astype("f4").tobytes())
@@ -199,12 +208,13 @@ class GBufferRenderer:
         vbo_plane = ctx.buffer(planes.tobytes())
         content = [(vbo_p, "3f", "in_position")]
         # inputs the compiler optimised away: the normal without view_normal, the plane when the
-        # fragment shader needs no depth (a mask-only G-buffer with the projective depth test)
+        # fragment shader needs neither depth nor a normal from it (a mask-only G-buffer with the
+        # projective depth test)
         for vbo, layout, name in ((vbo_n, "3f", "in_normal"), (vbo_plane, "4f", "in_plane")):
             if name in prog:
                 content.append((vbo, layout, name))
         vao = ctx.vertex_array(prog, content)
-        targets = {c: ctx.texture((w, h), 1 if c == "view_depth" else 4, dtype="f4") for c in channels}
+        targets = {c: ctx.texture((w, h), 4 if c in VECTOR_CHANNELS else 1, dtype="f4") for c in channels}
         depth = ctx.depth_texture((w, h))
         fbo = ctx.framebuffer(color_attachments=[targets[c] for c in channels], depth_attachment=depth)
         try:
@@ -222,9 +232,9 @@ class GBufferRenderer:
             mask = window_depth < 1.0
             out: dict[str, np.ndarray] = {}
             for c in channels:
-                comps = 1 if c == "view_depth" else 4
+                comps = 4 if c in VECTOR_CHANNELS else 1
                 a = np.frombuffer(targets[c].read(alignment=1), dtype="f4").reshape(h, w, comps)[::-1]
-                a = a[..., 0].copy() if c == "view_depth" else a[..., :3].copy()
+                a = a[..., :3].copy() if c in VECTOR_CHANNELS else a[..., 0].copy()
                 a[~mask] = np.nan
                 out[c] = a
         finally:

@@ -75,7 +75,8 @@ def pixel_centre_hits(mi_scene, camera: Camera, first: int = 0, count: int | Non
 
 
 def primary_hits(scene: Scene, camera: Camera, mi_scene=None) -> dict[str, np.ndarray]:
-    """Mitsuba's primary hits through pixel centres: view_depth, view_normal and mask, rows top-first.
+    """Mitsuba's primary hits through pixel centres: view_depth, view_normal, view_normal_geo and mask,
+    rows top-first.
 
     The same arrays as the G-buffer, from ray tracing instead of rasterization, and the same hits
     as the reference's (pixel_centre_hits); used to check that both see the same surface point in
@@ -87,9 +88,12 @@ def primary_hits(scene: Scene, camera: Camera, mi_scene=None) -> dict[str, np.nd
     mask = np.asarray(si.is_valid()).reshape(h, w)
     # drjit 3-vectors convert to (3, N) arrays
     p = np.asarray(si.p).T.reshape(h, w, 3)
-    n = np.asarray(facing_normals(si, ray)[1]).T.reshape(h, w, 3)
+    n_geo, n_shading = facing_normals(si, ray)
+    n = np.asarray(n_shading).T.reshape(h, w, 3)
     depth = (-p[..., 2]).astype(np.float32)
     depth[~mask] = np.nan
     normal = n.astype(np.float32)
     normal[~mask] = np.nan
-    return {"view_depth": depth, "view_normal": normal, "mask": mask}
+    normal_geo = np.asarray(n_geo).T.reshape(h, w, 3).astype(np.float32)
+    normal_geo[~mask] = np.nan
+    return {"view_depth": depth, "view_normal": normal, "view_normal_geo": normal_geo, "mask": mask}

@@ -11,7 +11,7 @@ finite ``thickness`` as slabs) and traced by integrator.ao_pass, with the same s
 stopping rule (integrator.progressive_passes) and the ray offset's terms (a smaller point term:
 HeightfieldTracer). The primary hits are the G-buffer's
 pixels: each pixel's view position P_k is a vertex of the surface, its G-buffer normal the shading
-normal, the surface's own plane there (heightfield_mesh.facet_normals) the geometric one. A
+normal, the rasterized triangle's plane there (the G-buffer's view_normal_geo) the geometric one. A
 method's error against it is its estimator error; this reference's own error against the
 path-traced one is the representation error (docs/definition.md, "The height-field reference").
 
@@ -127,15 +127,46 @@ class HeightfieldTracer:
         return ao_pass(self.mi_scene, self.sampled, self.definition, spp, pass_index, seed, ray_budget)
 
 
-def _bounding_spheres(tri: np.ndarray, largest: float, most: int):
+def _sphere_count_exceeds(tri: np.ndarray, largest: float, most: int) -> bool:
+    """Whether _bounding_spheres(tri, largest, most) is certain to make more than ``most`` spheres,
+    told without splitting: the four children of a midpoint split are the parent scaled by 1/2 (about
+    a corner, or about the centroid by -1/2 for the middle one), so in exact arithmetic a triangle of
+    radius r about its centroid ends as 4^k spheres, k the least with r 2^-k <= largest. Its float64
+    children deviate from r 2^-k by a few ulps of its coordinates per split; with that much slack
+    (``slack``) k is a lower bound of the splits made, and the sum of 4^k one of the spheres."""
+    if not len(tri):
+        return False
+    centre = tri.mean(axis=1)
+    radius = np.linalg.norm(tri - centre[:, None, :], axis=2).max(axis=1)
+    slack = 2.0**-20 + 2.0**-40 * np.abs(tri).max(axis=(1, 2)) / largest
+    with np.errstate(divide="ignore"):
+        k = np.ceil(np.log2(np.maximum(radius, 1e-300) / (largest * (1.0 + slack))))
+    k = np.clip(k, 0, 31).astype(np.int64)
+    return float(np.sum(4.0**k)) > most
+
+
+def _bounding_spheres(tri: np.ndarray, largest: float, most: int, near=None):
     """(radius, centre, triangle) of spheres that together hold the triangles ``tri`` (N, 3, 3): each
     triangle's about its centroid, a triangle wider than ``largest`` split at its edges' midpoints
-    into four first (a long wall's sphere would hold far more than the wall); None past ``most``."""
+    into four first (a long wall's sphere would hold far more than the wall); None past ``most``
+    (the count only grows with the splits, so None exactly when the finished set would hold more).
+
+    With ``near`` (boxes -> whether a pixel may be near them, _near_grid), a triangle still to split
+    that no pixel comes near is not split where its count and size are certain without it: split k
+    more times it makes 4^k spheres of radius r 2^-k (the children of a midpoint split are the
+    parent scaled by 1/2; r its radius about its centroid, k the least with r 2^-k <= largest),
+    exactly in count where r 2^-k lies clear of ``largest`` by more than the children's rounding
+    (a few float64 ulps of the coordinates a split). Those are returned as a fourth value, (their
+    vertices, triangle, k, r 2^-k, that slack), and counted towards ``most``."""
+    if _sphere_count_exceeds(tri, largest, most):
+        return None
     out_r, out_c, out_t = [], [], []
     parent = np.arange(len(tri))
-    made = 0
+    magnitude = np.abs(tri).max(axis=(1, 2))
+    counted: list = []
+    made, held = 0, 0.0
     while len(tri):
-        if made + len(tri) > most:
+        if made + len(tri) + held > most:
             return None
         centre = tri.mean(axis=1)
         radius = np.linalg.norm(tri - centre[:, None, :], axis=2).max(axis=1)
@@ -145,11 +176,189 @@ def _bounding_spheres(tri: np.ndarray, largest: float, most: int):
         out_t.append(parent[small])
         made += int(small.sum())
         t, parent = tri[~small], parent[~small]
+        if near is not None and len(t):
+            rt = radius[~small]
+            slack = 2.0**-20 + 2.0**-40 * magnitude[parent] / largest
+            k = np.clip(np.ceil(np.log2(rt / largest)), 1, 31)
+            child = rt * 2.0**-k
+            far = (child <= largest * (1.0 - slack)) & (2.0 * child > largest * (1.0 + slack))
+            far[far] = ~near(t[far].min(axis=1), t[far].max(axis=1))
+            if far.any():
+                counted.append((t[far], parent[far], k[far], child[far], slack[far]))
+                held += float(np.sum(4.0 ** k[far]))
+                t, parent = t[~far], parent[~far]
         a, b, c = t[:, 0], t[:, 1], t[:, 2]
         ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
-        tri = np.concatenate([np.stack(x, axis=1) for x in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+        tri = np.empty((4, len(t), 3, 3))  # the four children of each, child by child
+        for x, corners in enumerate(((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))):
+            for y, corner in enumerate(corners):
+                tri[x, :, y] = corner
+        tri = tri.reshape(-1, 3, 3)
         parent = np.tile(parent, 4)
-    return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
+    if made + held > most:
+        return None
+    spheres = np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
+    if near is None:
+        return spheres
+    if counted:
+        counted = [np.concatenate(x) for x in zip(*counted, strict=True)]
+    else:
+        counted = [np.zeros((0, 3, 3)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0)]
+    return (*spheres, counted)
+
+
+def _near_grid(points: np.ndarray, cell: float):
+    """A function of boxes [lo, hi] (N, 3): False where every one of ``points`` is farther than
+    ``cell`` from the box (told on a grid of at least that cell size: no point in the box's cells
+    or the ring around them), True where one may be nearer."""
+    origin = points.min(axis=0)
+    extent = points.max(axis=0) - origin
+    cell = max(cell, float(extent.max()) / 256, 1e-300)  # at most 257 cells a side
+    dims = np.floor(extent / cell).astype(np.int64) + 1
+    occupied = np.zeros(dims, np.int64)
+    pc = np.minimum(np.floor((points - origin) / cell).astype(np.int64), dims - 1)
+    occupied[pc[:, 0], pc[:, 1], pc[:, 2]] = 1
+    table = np.zeros(dims + 1, np.int64)  # summed volume table: table[x, y, z] = cells below x, y, z
+    table[1:, 1:, 1:] = occupied.cumsum(0).cumsum(1).cumsum(2)
+
+    def near(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        first = np.clip(np.floor((lo - origin) / cell) - 1, 0, dims).astype(np.int64)  # the box's cells
+        last = np.clip(np.floor((hi - origin) / cell) + 2, 0, dims).astype(np.int64)  # and the ring, exclusive
+        last = np.maximum(last, first)
+        total = np.zeros(len(lo), np.int64)
+        for corner in range(8):
+            c = [last[:, d] if corner >> d & 1 else first[:, d] for d in range(3)]
+            total += (-1) ** (3 - bin(corner).count("1")) * table[c[0], c[1], c[2]]
+        return total > 0
+
+    return near
+
+
+def _plane_spheres(tri, height, q, reach_max, tau, largest, most):
+    """The bounding spheres (_bounding_spheres) of the triangles ``tri`` that matter to the pixels
+    ``q`` of one plane, in classes: a list of (centres, largest radius, level) per class of radii
+    (a factor 4 below ``largest``) and heights above the plane (``height``; a factor 2 between the
+    least and the largest ``tau``, a class mattering to the pixels whose tau lies below 2^level),
+    the largest classes first; None where _bounding_spheres would make more than ``most``.
+
+    Only spheres a pixel may come near enter a class's centres (a query of _near_centres looks no
+    farther than 1.25 (reach + r_max), less than the grid's cell), but each class's largest radius
+    is that of all its spheres, as if all were made: the parts no pixel comes near are counted, not
+    split (_bounding_spheres), and split only where their children could be the largest."""
+    cell = 1.25 * (reach_max + largest) * (1.0 + 2.0**-20)
+    near = _near_grid(q, cell)
+    spheres = _bounding_spheres(tri, largest, most, near)
+    if spheres is None:
+        return None
+    r, cen, parent, (held, held_parent, k, child, slack) = spheres
+    bottom = math.floor(math.log2(tau.min()))
+    top = math.ceil(math.log2(tau.max())) + 1
+
+    def classes(radii, heights):
+        bucket = np.clip(np.ceil(np.log2(np.maximum(radii, 1e-30) / largest) / 2), -3, 0)
+        level = np.clip(np.ceil(np.log2(heights)), bottom, top)
+        return (bucket.astype(np.int64) + 8) * 4096 + (level.astype(np.int64) + 2048)
+
+    key = classes(r, height[parent])
+    keep = near(cen, cen)  # the centres a query can find
+    key_held = classes(child, height[held_parent])
+    out = []
+    for c in np.unique(np.concatenate([key, key_held])):
+        mine = key == c
+        r_max = float(r[mine].max(initial=-np.inf))
+        # the parts counted in this class whose children could be larger: split them
+        maybe = (key_held == c) & (child * (1.0 + slack) >= r_max)
+        if maybe.any():
+            r_max = max(r_max, float(_bounding_spheres(held[maybe], largest, 1 << 62)[0].max()))
+        size = int(mine.sum()) + float(np.sum(4.0 ** k[key_held == c]))
+        out.append((size, cen[keep & mine], r_max, int(c % 4096) - 2048))
+    out.sort(key=lambda x: -x[0])
+    return [x[1:] for x in out]
+
+
+def _tree(points: np.ndarray):
+    """A k-d tree of ``points`` for nearest-neighbour queries: split at sliding midpoints instead of
+    medians, which builds several times faster; a query's nearest distance is the same whatever the
+    tree's shape (scipy.spatial.cKDTree, balanced_tree, compact_nodes)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+# _near_centres: the coarsest spacing (pixels) of the grid whose pixels are queried first
+COARSEST_SPACING = 16
+
+
+def _near_centres(tree, centres, q, ij, reach, r_max, bound, shape) -> np.ndarray:
+    """Per point q (a pixel on the image grid at ``ij``): whether its nearest centre in ``tree``
+    lies closer than reach + r_max, as ``tree.query(q, distance_upper_bound=bound)`` tells it
+    (``dist - r_max < reach``), with the k-d query made only where the answer is not already known.
+
+    The distance to the nearest centre is 1-Lipschitz in q, so a pixel's answer follows from a
+    pixel near it whose distance d is known: d(q) <= |q - c| for that pixel's nearest centre c, and
+    d(q) >= d - |q - q'|. The pixels are visited coarse to fine (every COARSEST_SPACING-th pixel
+    queried, then each finer grid's new pixels bounded by the corners of their cell on the grid
+    above); a pixel whose bounds lie clear of reach + r_max (by far more than the rounding of the
+    distances) takes that answer and is not queried, the others are. Where many centres lie at
+    about the same distance (the floor under a dome of radius R) a nearest-neighbour query visits
+    most of the tree, so querying a fraction of the pixels is what makes such a plane affordable."""
+    n = len(q)
+    out = np.zeros(n, bool)
+    if not n:
+        return out
+    h, w = shape
+    thresh = reach + r_max
+    margin = 2.0**-30 * (thresh + bound)
+    query_bound = 1.25 * bound  # a little past what decides a pixel: a lower bound for its neighbours
+    lo = np.full(n, -np.inf)
+    witness = np.full(n, -1, np.int64)  # a centre within reach: the nearest of a queried pixel
+    done = np.zeros(n, bool)
+    index = np.full((h, w), -1, np.int64)
+    jj, ii = ij
+    index[jj, ii] = np.arange(n)
+    spacing = COARSEST_SPACING
+    while spacing >= 1:
+        level = np.flatnonzero(~done & (ii % spacing == 0) & (jj % spacing == 0))
+        if spacing < COARSEST_SPACING and len(level):
+            step = 2 * spacing
+            i0, j0 = (ii[level] // step) * step, (jj[level] // step) * step
+            lo_l = np.full(len(level), -np.inf)
+            hi_l = np.full(len(level), np.inf)
+            wit_l = np.full(len(level), -1, np.int64)
+            ql = q[level]
+            for di, dj in ((0, 0), (step, 0), (0, step), (step, step)):
+                ci, cj = i0 + di, j0 + dj
+                ok = (ci < w) & (cj < h)
+                k = np.where(ok, index[np.minimum(cj, h - 1), np.minimum(ci, w - 1)], -1)
+                ok &= k >= 0
+                ok[ok] = done[k[ok]]
+                if not ok.any():
+                    continue
+                sel, kk = np.flatnonzero(ok), k[ok]
+                delta = np.linalg.norm(ql[sel] - q[kk], axis=1)
+                lo_l[sel] = np.maximum(lo_l[sel], lo[kk] - delta)
+                has = witness[kk] >= 0
+                if has.any():
+                    s2, wk = sel[has], witness[kk[has]]
+                    dw = np.linalg.norm(ql[s2] - centres[wk], axis=1)
+                    better = dw < hi_l[s2]
+                    hi_l[s2[better]], wit_l[s2[better]] = dw[better], wk[better]
+            yes = hi_l < thresh[level] - margin[level]
+            no = lo_l >= thresh[level] + margin[level]
+            out[level[yes]] = True
+            lo[level] = np.maximum(lo_l, 0.0)
+            witness[level[yes]] = wit_l[yes]
+            done[level[yes | no]] = True
+            level = level[~(yes | no)]
+        if len(level):
+            dist, nearest = tree.query(q[level], k=1, distance_upper_bound=query_bound)
+            out[level] = dist - r_max < reach[level]
+            found = np.isfinite(dist)
+            lo[level] = np.where(found, dist, query_bound)
+            witness[level] = np.where(found, nearest, -1)
+            done[level] = True
+        spacing //= 2
+    return out
 
 
 def certify_planes(mesh: DepthMesh, definition: AODefinition, offsets: np.ndarray, normals_geo: np.ndarray):
@@ -164,10 +373,10 @@ def certify_planes(mesh: DepthMesh, definition: AODefinition, offsets: np.ndarra
     corners all lie at most tau = 2^-22 |p| above the plane (and all below it: walls and back
     faces behind it) can hold no point an AO ray from such a pixel reaches: the ray starts at least
     offset - 2^-23 |p| >= 7 2^-23 |p| above the plane and climbs. Every other triangle is bounded
-    by a sphere about its centroid, and a pixel is certified when each is farther than R + offset
-    (k-d trees of the centroids, one per power of two of the radii)."""
-    from scipy.spatial import cKDTree
-
+    by spheres about the centroids of its parts (_bounding_spheres), and a pixel is certified when
+    each is farther than R + offset: per class of radii and heights (_plane_spheres) a k-d tree of
+    the centres a pixel may come near, the class's largest radius for all, and the nearest centre
+    queried for the pixels whose answer their neighbours do not already give (_near_centres)."""
     count = len(mesh.pixel)
     certified, exact = np.zeros(count, bool), np.zeros(count)
     if not mesh.planes:
@@ -211,34 +420,43 @@ def certify_planes(mesh: DepthMesh, definition: AODefinition, offsets: np.ndarra
         reach = definition.radius + offsets[on]
         free = np.ones(int(on.sum()), bool)
         q = points[on]
+        on_idx = np.flatnonzero(on)
         if harmful.any():
-            spheres = _bounding_spheres(
-                tri[harmful], definition.radius / 2, max(MAX_SPHERES_PER_PIXEL * count, MAX_SPHERES)
+            # first the pixels nearer than reach to a corner of a triangle of their height class:
+            # the sphere of the part holding that corner holds the corner too (its radius is its
+            # farthest corner's distance), so such a pixel is not certified whatever the classes'
+            # radii, and the spheres need be made only near the others
+            bottom, top = math.floor(math.log2(tau.min())), math.ceil(math.log2(tau.max())) + 1
+            level_t = np.clip(np.ceil(np.log2(height[harmful])), bottom, top)
+            for top_level in np.unique(level_t)[::-1]:
+                test = free & (tau < 2.0**top_level)
+                if not test.any():
+                    continue
+                corners = tri[harmful][level_t == top_level][:, 0]  # one each: most are shared by six
+                idx = np.flatnonzero(test)
+                near = _near_centres(
+                    _tree(corners), corners, q[test], (j[on_idx[idx]], i[on_idx[idx]]),
+                    reach[test] * (1.0 - 2.0**-30), 0.0, float(reach[test].max()), (h, w),
+                )
+                free[idx[near]] = False
+            if not free.any():
+                continue
+            spheres = _plane_spheres(
+                tri[harmful], height[harmful], q[free], float(reach[free].max()), tau, definition.radius / 2,
+                max(MAX_SPHERES_PER_PIXEL * count, MAX_SPHERES),
             )
             if spheres is None:  # too costly to test: none of this plane's pixels certified
                 continue
-            r, cen, parent = spheres
-            hh = height[harmful][parent]
-            # radii in classes of a factor 4 below R / 2, heights in classes of a factor 2 between the
-            # least and the largest tau (a class matters to the pixels whose tau lies below its top)
-            bucket = np.clip(np.ceil(np.log2(np.maximum(r, 1e-30) / (definition.radius / 2)) / 2), -3, 0)
-            top = math.ceil(math.log2(tau.max())) + 1
-            level = np.clip(np.ceil(np.log2(hh)), math.floor(math.log2(tau.min())), top)
-            key = (bucket.astype(np.int64) + 8) * 4096 + (level.astype(np.int64) + 2048)
-            order = np.argsort(key, kind="stable")
-            key, r, cen, level = key[order], r[order], cen[order], level[order]
-            starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-            segments = sorted(zip(starts, np.r_[starts[1:], len(key)], strict=True), key=lambda x: x[0] - x[1])
-            for a, b in segments:  # the largest classes first: they rule out the most pixels
-                test = free & (tau < 2.0 ** level[a])
-                if not test.any():
+            for cen, r_max, top_level in spheres:  # the largest classes first: they rule out the most pixels
+                test = free & (tau < 2.0**top_level)
+                if not test.any() or not len(cen):
                     continue
-                r_max = float(r[a:b].max())
                 bound = float(reach[test].max()) + r_max  # farther: no matter
-                dist, _ = cKDTree(cen[a:b]).query(q[test], k=1, distance_upper_bound=bound)
                 idx = np.flatnonzero(test)
-                free[idx[dist - r_max < reach[test]]] = False
-        on_idx = np.flatnonzero(on)
+                near = _near_centres(
+                    _tree(cen), cen, q[test], (j[on_idx[idx]], i[on_idx[idx]]), reach[test], r_max, bound, (h, w)
+                )
+                free[idx[near]] = False
         certified[on_idx[free]] = True
     # the lune between the shading hemisphere and the geometric plane (certify.certify_open's value)
     cos_a = np.einsum("ij,ij->i", shading, normals_geo)

@@ -32,7 +32,6 @@ quad of four neighbouring pixel centres (or in the half-pixel ring outside the o
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -62,12 +61,6 @@ CREASE_DEG = 20.0
 # PLANAR_DEPTH of the depth off the block's plane (float32 depths of a plane scatter by about 2^-23)
 MAX_MERGE_LEVEL = 8
 PLANAR_DEPTH = 2.0**-20
-# Facet planes (facet_normals): a stored point lies on a plane within this fraction of its depth
-# (float32 depths scatter by 2^-24, a plane through 1-pixel differences tilts by about 2^-17)
-SUPPORT_DEPTH = 2.0**-16
-ON_FACET_DEPTH = 2.0**-21  # P_k on a plane of three neighbours: float32 depths, extrapolated once
-# Facet normals within this sine of the G-buffer's normal are that normal (rounding of the depths).
-GRAZING_SINE = 2.0**-16
 
 
 @dataclass(eq=False)
@@ -79,7 +72,7 @@ class DepthMesh:
     walls: int  # of them, wall triangles
     pixel: np.ndarray  # uint32 row-major indices of the hit pixels
     points: np.ndarray  # (N, 3) float32 P_k
-    normals_geo: np.ndarray  # (N, 3) float32 the surface's own plane at P_k (facet_normals)
+    normals_geo: np.ndarray  # (N, 3) float32 the surface's own plane at P_k (the G-buffer's view_normal_geo)
     normals_shading: np.ndarray  # (N, 3) float32 the G-buffer's normal
     edge: np.ndarray  # (N,) float64 the longest edge of the pieces at P_k (for the ray offset)
     mask: np.ndarray  # (H, W) bool
@@ -169,113 +162,10 @@ def planar_blocks(pos: np.ndarray, depth: np.ndarray, joined: np.ndarray) -> lis
     return out
 
 
-def facet_normals(pos: np.ndarray, depth: np.ndarray, mask: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    """The plane of the surface at each pixel centre, from the depth buffer alone: the cross product
-    of one-sided differences towards the neighbour, left or right (up or down), whose side
-    extrapolates best back to the pixel (|2 z_(k-1) - z_(k-2) - z_k| against the right's), so a
-    facet edge or a silhouette next to the pixel is not differenced across (Turanszki, "Improved
-    normal reconstruction from depth", 2021). A pixel with neither neighbour keeps ``fallback``.
-    Why: with vertex normals the shading normal is not the surface's, and the directions between
-    them enter the solid at distance 0 (docs/definition.md, "The path-traced reference")."""
-
-    def side(axis: int, step: int):
-        near, far = np.roll(depth, -step, axis), np.roll(depth, -2 * step, axis)
-        ok1, ok2 = np.roll(mask, -step, axis), np.roll(mask, -2 * step, axis)
-        index = np.arange(depth.shape[axis]).reshape((-1, 1) if axis == 0 else (1, -1))
-        inside1 = (index + step >= 0) & (index + step < depth.shape[axis])
-        inside2 = (index + 2 * step >= 0) & (index + 2 * step < depth.shape[axis])
-        ok1, ok2 = ok1 & inside1, ok2 & inside2
-        error = np.where(ok2, np.abs(2 * near - far - depth), 1e300)
-        error = np.where(ok1, error, np.inf)
-        return error, (np.roll(pos, -step, axis) - pos) * step
-
-    def difference(axis: int):
-        (e_lo, d_lo), (e_hi, d_hi) = side(axis, -1), side(axis, 1)
-        return np.where((e_hi < e_lo)[..., None], d_hi, d_lo), np.isfinite(np.minimum(e_lo, e_hi))
-
-    (dx, okx), (dy, oky) = difference(1), difference(0)
-    n = np.cross(dx, dy)
-    length = np.linalg.norm(n, axis=-1, keepdims=True)
-    ok = mask & okx & oky & (length[..., 0] > 0)
-    n = n / np.where(length > 0, length, 1.0)
-    # better where the buffer resolves facets: of the planes through three neighbours of P_k that
-    # hold P_k (ON_FACET_DEPTH; the eight consecutive triples of its 3 x 3 ring, and the four of the
-    # two-step ring's corners), the one that holds the most stored points of the 5 x 5 window around
-    # it (within SUPPORT_DEPTH of their depth; a point only with the ring points between it and P_k,
-    # a facet being convex). A facet through P_k holds the part of the window on it; a plane
-    # through P_k and points of two facets (across an edge next to it) at most a line of each, so
-    # where the depth buffer resolves a mesh (five or more pixels a facet) a pixel next to a facet
-    # edge gets its own facet's plane more often than by differences (on terrain from above one
-    # pixel in ten was 3.5 degrees or more off its facet, and AO errors streaked along the edges).
-    # Searched only where the 3 x 3 ring does not already lie on the differenced plane.
-    h, w = depth.shape
-    window = [(di, dj) for dj in range(-2, 3) for di in range(-2, 3) if (di, dj) != (0, 0)]
-    pp = np.pad(pos, ((2, 2), (2, 2), (0, 0)))
-    pm = np.pad(mask, 2)
-    pw = w + 4
-    flat_p, flat_m = pp.reshape(-1, 3), pm.reshape(-1)
-    base = ((np.arange(h) + 2)[:, None] * pw + (np.arange(w) + 2)[None, :]).reshape(-1)
-    ring = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
-    nflat = np.where((_dot(n, pos) > 0)[..., None], -n, n).reshape(-1, 3)
-    tol_all = (SUPPORT_DEPTH * depth).reshape(-1)
-    flat_ring = np.zeros(h * w, bool)
-    for di, dj in ring:
-        k = base + dj * pw + di
-        flat_ring |= flat_m[k] & (np.abs(_dot(nflat, flat_p[k] - pos.reshape(-1, 3))) > tol_all)
-    todo = np.flatnonzero(mask.reshape(-1) & flat_ring)
-    if len(todo):
-        b0, p0, z0 = base[todo], pos.reshape(-1, 3)[todo], depth.reshape(-1)[todo]
-        near = {o: (flat_p[b0 + o[1] * pw + o[0]], flat_m[b0 + o[1] * pw + o[0]]) for o in window}
-
-        def half(d: int, other: int) -> list[int]:  # the steps of the 3 x 3 ring between P_k and d
-            if abs(d) == 2:
-                return [d // 2]
-            return [0, d] if abs(d) == 1 and abs(other) == 2 else [d]
-
-        inner = {
-            (di, dj): [x for x in itertools.product(half(di, dj), half(dj, di)) if x not in ((0, 0), (di, dj))]
-            for di, dj in window
-        }
-        triples = [(ring[k], ring[(k + 1) % 8], ring[(k + 2) % 8]) for k in range(8)]
-        triples += [((2, 0), (2, 2), (0, 2)), ((0, 2), (-2, 2), (-2, 0)), ((-2, 0), (-2, -2), (0, -2))]
-        triples += [((0, -2), (2, -2), (2, 0))]
-        tol = SUPPORT_DEPTH * z0
-        support = np.full(len(todo), -1)
-        at_p = np.full(len(todo), np.inf)
-        chosen = np.zeros((len(todo), 3))
-        for a, b, c3 in triples:
-            (pa, ma), (pb, mb), (pc, mc) = near[a], near[b], near[c3]
-            c = np.cross(pb - pa, pc - pa)
-            cl = np.linalg.norm(c, axis=-1, keepdims=True)
-            c = c / np.where(cl > 0, cl, 1.0)
-            off = np.abs(_dot(c, p0 - pa))  # a plane of three neighbours holds P_k when P_k is on its facet
-            on = {o: near[o][1] & (np.abs(_dot(c, near[o][0] - pa)) <= tol) for o in window}
-            count = np.zeros(len(todo), int)
-            for o in window:  # a facet is convex: the points between P_k and one on it are on it too
-                count += np.logical_and.reduce([on[o]] + [on[x] for x in inner[o]])
-            good = ma & mb & mc & (cl[:, 0] > 0) & (off <= ON_FACET_DEPTH * z0)
-            count = np.where(good, count, -1)
-            better = (count > support) | ((count == support) & (off < at_p))
-            support = np.where(better, count, support)
-            at_p = np.where(better, off, at_p)
-            chosen = np.where(better[:, None], c, chosen)
-        use = support >= 4  # three neighbours and one more stored point on a plane through P_k
-        n = n.reshape(-1, 3).copy()
-        n[todo[use]] = chosen[use]
-        n = n.reshape(h, w, 3)
-        ok_flat = ok.reshape(-1).copy()
-        ok_flat[todo[use]] = True
-        ok = ok_flat.reshape(h, w)
-    n = np.where((_dot(n, pos) > 0)[..., None], -n, n)  # towards the camera
-    # within rounding of the G-buffer's normal: that normal (a plane's facets tilt by ulps)
-    ok &= np.linalg.norm(np.cross(n, fallback), axis=-1) > GRAZING_SINE
-    return np.where(ok[..., None], n, fallback)
-
-
 def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, radius: float) -> DepthMesh:
     """The surface of the module docstring for ``gbuffer`` seen by ``camera``."""
-    if gbuffer.view_depth is None or gbuffer.view_normal is None:
-        raise ValueError("the height-field reference needs the G-buffer's view_depth and view_normal")
+    if gbuffer.view_depth is None or gbuffer.view_normal is None or gbuffer.view_normal_geo is None:
+        raise ValueError("the height-field reference needs the G-buffer's view_depth, view_normal and view_normal_geo")
     h, w = gbuffer.mask.shape
     if (w, h) != tuple(camera.resolution):
         raise ValueError(f"G-buffer is {w}x{h} but camera {camera.name!r} is {camera.width}x{camera.height}")
@@ -283,9 +173,13 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
         raise ValueError(f"the height-field reference joins neighbouring pixels: needs at least 2x2, got {w}x{h}")
     f = camera.focal_px
     mask = gbuffer.mask & np.isfinite(gbuffer.view_depth) & (gbuffer.view_depth > 0)
-    mask &= np.all(np.isfinite(gbuffer.view_normal), axis=2)
+    mask &= np.all(np.isfinite(gbuffer.view_normal), axis=2) & np.all(np.isfinite(gbuffer.view_normal_geo), axis=2)
     depth = np.where(mask, gbuffer.view_depth, 0.0).astype(np.float64)
     normal = np.where(mask[..., None], gbuffer.view_normal, 0.0).astype(np.float64)
+    # the geometric normal at P_k: the rasterized triangle's plane, written by the G-buffer from the
+    # same triangle as the depth (the depths alone do not tell a pixel next to a facet edge which
+    # facet it lies on: reconstructed, one pixel in ten on terrain from above took the other's)
+    normal_geo = np.where(mask[..., None], gbuffer.view_normal_geo, 0.0).astype(np.float32)
 
     # nodes: half-pixel steps over the screen, and with clamp one strip beyond each edge
     clamp = border == "clamp"
@@ -315,45 +209,47 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
     ns, nu = len(v) - 1, len(u) - 1
     owner_hit = mask[pj, pi]
 
-    # corner depths of every piece: corners (a, b), (a+1, b), (a, b+1), (a+1, b+1)
-    corner_rays = np.stack([rays[:-1, :-1], rays[:-1, 1:], rays[1:, :-1], rays[1:, 1:]], axis=2)  # (ns, nu, 4, 3)
-    # -- planes: the owner's tangent plane, or in the ring the clamped quad's triangle when joined
-    plane_n = np.broadcast_to(normal[pj, pi], (ns, nu, 3)).copy()
-    plane_c = _dot(plane_n, np.broadcast_to(pos[pj, pi], (ns, nu, 3)))
+    # corner depths of every piece: corners (a, b), (a+1, b), (a, b+1), (a+1, b+1). Joined quads
+    # inside the screen take their triangles' points; the other pieces a plane, computed only for
+    # those that can hold a surface (their owner hit, or the ring beside a joined quad): on a
+    # typical view most pieces are joined or background
     ring_tri = ~inner & qjoined
-    if ring_tri.any():
-        a = np.clip(su - 0.5 - qi, 0.0, 1.0)[None, :]
-        b = np.clip(sv - 0.5 - qj, 0.0, 1.0)[:, None]
-        first = np.broadcast_to(a > b, (ns, nu))
-        p00 = pos[qj[:, None], qi[None, :]]
-        p11 = pos[qj[:, None] + 1, qi[None, :] + 1]
-        pfar = np.where(first[..., None], pos[qj[:, None], qi[None, :] + 1], pos[qj[:, None] + 1, qi[None, :]])
+    use_joined = inner & qjoined
+    tj, ti = np.nonzero(~use_joined & (owner_hit | ring_tri))
+    corner_rays = np.stack([rays[tj, ti], rays[tj, ti + 1], rays[tj + 1, ti], rays[tj + 1, ti + 1]], axis=1)  # (n, 4, 3)
+    # -- planes: the owner's tangent plane, or in the ring the clamped quad's triangle when joined
+    oj, oi = pj[tj, 0], pi[0, ti]
+    plane_n = normal[oj, oi]
+    plane_c = _dot(plane_n, pos[oj, oi])
+    ring = ring_tri[tj, ti]
+    if ring.any():
+        rj, ri = tj[ring], ti[ring]
+        first = np.clip(su - 0.5 - qi, 0.0, 1.0)[ri] > np.clip(sv - 0.5 - qj, 0.0, 1.0)[rj]
+        p00 = pos[qj[rj], qi[ri]]
+        p11 = pos[qj[rj] + 1, qi[ri] + 1]
+        pfar = np.where(first[..., None], pos[qj[rj], qi[ri] + 1], pos[qj[rj] + 1, qi[ri]])
         tn = np.cross(pfar - p00, p11 - p00)
         tn /= np.maximum(np.linalg.norm(tn, axis=-1, keepdims=True), 1e-300)
-        plane_n = np.where(ring_tri[..., None], tn, plane_n)
-        plane_c = np.where(ring_tri, _dot(tn, p00), plane_c)
+        plane_n[ring] = tn
+        plane_c[ring] = _dot(tn, p00)
     with np.errstate(divide="ignore", invalid="ignore"):
-        zc = plane_c[..., None] / _dot(plane_n[:, :, None, :], corner_rays)
-    z_own = np.broadcast_to(depth[pj, pi], (ns, nu))[..., None]
+        zc = plane_c[..., None] / _dot(plane_n[:, None, :], corner_rays)
+    z_own = depth[oj, oi][..., None]
     bad = ~(np.isfinite(zc) & (zc > 0))
-    beyond = np.zeros((ns, nu), bool)
+    beyond = np.zeros(len(tj), bool)
     if clamp:
-        beyond[0, :] = beyond[-1, :] = True
-        beyond[:, 0] = beyond[:, -1] = True
-    held = (~beyond & ~ring_tri)[..., None]  # tangent pieces on the screen are held near P_k
+        beyond = (tj == 0) | (tj == ns - 1) | (ti == 0) | (ti == nu - 1)
+    held = (~beyond & ~ring)[..., None]  # tangent pieces on the screen are held near P_k
     zt = np.where(bad, TANGENT_DEPTH_RANGE * z_own, zc)
     zt = np.where(held, np.clip(zt, z_own / TANGENT_DEPTH_RANGE, z_own * TANGENT_DEPTH_RANGE), zt)
-    valid = np.where(ring_tri, True, owner_hit)
     # the strips beyond the screen: only where their plane lies in front of the camera there
-    valid &= ~((beyond | ring_tri) & bad.any(axis=2))
+    valid_t = ~((beyond | ring) & bad.any(axis=1))
     # the node nearest a piece's owner centre is P_k itself, exactly
-    a_idx = np.arange(nu) - o
-    b_idx = np.arange(ns) - o
+    a_idx = ti - o
+    b_idx = tj - o
     for k, (da, db) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):
-        at_centre = (((a_idx + da) % 2 == 1) & ((a_idx + da) // 2 == pi[0]))[None, :] & (
-            ((b_idx + db) % 2 == 1) & ((b_idx + db) // 2 == pj[:, 0])
-        )[:, None]
-        zt[..., k] = np.where(at_centre & ~ring_tri, z_own[..., 0], zt[..., k])
+        at_centre = ((a_idx + da) % 2 == 1) & ((a_idx + da) // 2 == oi) & ((b_idx + db) % 2 == 1) & ((b_idx + db) // 2 == oj)
+        zt[:, k] = np.where(at_centre & ~ring, z_own[:, 0], zt[:, k])
     # -- joined quads inside the screen: exact points of their triangles on every node
     zz = np.where(mask, depth, 1.0)
     z00, z10, z01, z11 = zz[:-1, :-1], zz[:-1, 1:], zz[1:, :-1], zz[1:, 1:]
@@ -368,17 +264,11 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
     grid[:, :, 1, 1] = harmonic(z00, z11)
     sa = (np.arange(nu) - o - 1) % 2  # position in the quad: 0 near corner qi, 1 near qi + 1
     sb = (np.arange(ns) - o - 1) % 2
-    zj = np.stack(
-        [
-            grid[qj[:, None], qi[None, :], sb[:, None] + db, sa[None, :] + da]
-            for da, db in ((0, 0), (1, 0), (0, 1), (1, 1))
-        ],
-        axis=2,
-    )
-    use_joined = inner & qjoined
-    z = np.where(use_joined[..., None], zj, zt)
-    valid = np.where(use_joined, True, valid)
-    z = np.where(valid[..., None], z, np.nan)
+    uj, ui = np.nonzero(use_joined)
+    z = np.full((ns, nu, 4), np.nan)
+    at = (qj[uj] * (w - 1) + qi[ui]) * 9 + sb[uj] * 3 + sa[ui]  # grid's flat index of corner (0, 0)
+    z[uj, ui] = grid.reshape(-1)[at[:, None] + np.array([0, 1, 3, 4])]  # corners (0, 0), (1, 0), (0, 1), (1, 1)
+    z[tj[valid_t], ti[valid_t]] = zt[valid_t]
 
     tris: list[np.ndarray] = []  # (n, 3, 3) float64 each
     finite = math.isfinite(thickness)
@@ -419,14 +309,13 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
         quad_edge[:ey, :ex] = np.maximum(quad_edge[:ey, :ex], block_edge[:ey, :ex])
     jq = joined
     p00, p10, p01, p11 = pos[:-1, :-1][jq], pos[:-1, 1:][jq], pos[1:, :-1][jq], pos[1:, 1:][jq]
-    piece = valid & ~use_joined
-    cp = corner_rays[piece] * z[piece][..., None]  # (n, 4, 3)
+    cp = corner_rays[valid_t] * zt[valid_t][..., None]  # (n, 4, 3) the other pieces' corners
     front += [cp[:, [0, 1, 3]], cp[:, [0, 3, 2]]]
     tris += front
     if finite:  # back faces quad by quad: the back of a plane is not a plane
         zq = [depth[:-1, :-1][jq], depth[:-1, 1:][jq], depth[1:, :-1][jq], depth[1:, 1:][jq]]
         b00, b10, b01, b11 = (back(p, d) for p, d in zip((p00, p10, p01, p11), zq, strict=True))
-        bp = back(cp, z[piece])
+        bp = back(cp, zt[valid_t])
         tris += [np.stack([b00, b11, b10], 1), np.stack([b00, b01, b11], 1), bp[:, [0, 3, 1]], bp[:, [0, 2, 3]]]
     faces = sum(len(t) for t in tris)
 
@@ -436,18 +325,22 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
     for axis in (0, 1):
         if axis == 1:  # left piece corners 1, 3 against right piece corners 0, 2; shared rays
             za, zb = z[:, :-1][..., [1, 3]], z[:, 1:][..., [0, 2]]
-            r = np.stack([rays[:-1, 1:-1], rays[1:, 1:-1]], axis=2)
-            eu, ev = np.broadcast_to(u[None, 1:-1], za.shape[:2]), np.broadcast_to(sv[:, None], za.shape[:2])
         else:  # upper piece corners 2, 3 against lower piece corners 0, 1
             za, zb = z[:-1][..., [2, 3]], z[1:][..., [0, 1]]
-            r = np.stack([rays[1:-1, :-1], rays[1:-1, 1:]], axis=2)
-            eu, ev = np.broadcast_to(su[None, :], za.shape[:2]), np.broadcast_to(v[1:-1, None], za.shape[:2])
-        va = np.asarray(np.isfinite(za).all(-1))
-        vb = np.asarray(np.isfinite(zb).all(-1))
+        fa, fb = np.isfinite(za), np.isfinite(zb)  # the pairs of two written out: a reduction over
+        va, vb = fa[..., 0] & fa[..., 1], fb[..., 0] & fb[..., 1]  # an axis of 2 costs a loop per pair
         with np.errstate(invalid="ignore"):
-            same = va & vb & np.all(np.abs(za - zb) <= SAME_DEPTH * np.fmax(za, zb), axis=-1)
+            close = np.abs(za - zb) <= SAME_DEPTH * np.fmax(za, zb)
+        same = va & vb & close[..., 0] & close[..., 1]
         need = (va | vb) & ~same
-        za, zb, r, va, vb, eu, ev = za[need], zb[need], r[need], va[need], vb[need], eu[need], ev[need]
+        za, zb, va, vb = za[need], zb[need], va[need], vb[need]
+        ej, ei = np.nonzero(need)  # the shared node rays and the edge's screen point, where needed
+        if axis == 1:
+            r = np.stack([rays[ej, ei + 1], rays[ej + 1, ei + 1]], axis=1)
+            eu, ev = u[ei + 1], sv[ej]
+        else:
+            r = np.stack([rays[ej + 1, ei], rays[ej + 1, ei + 1]], axis=1)
+            eu, ev = su[ei], v[ej + 1]
 
         def quad(r, z1, z2):  # the wall between depths z1 and z2 (per ray) over the two rays
             p1, p2 = r * z1[..., None], r * z2[..., None]
@@ -480,7 +373,6 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
     soup = np.concatenate([t for t in tris if len(t)]) if any(len(t) for t in tris) else np.zeros((0, 3, 3))
 
     # the pixels: their points, normals and the longest edge of the pieces around them
-    facet = facet_normals(pos, depth, mask, normal)
     edge = np.zeros((h, w))
     for dj in (0, 1):
         for di in (0, 1):
@@ -495,7 +387,7 @@ def depth_mesh(gbuffer: GBuffer, camera: Camera, thickness: float, border: str, 
         walls=len(soup) - faces,
         pixel=pixel,
         points=pos.reshape(-1, 3)[pixel].astype(np.float32),
-        normals_geo=facet.reshape(-1, 3)[pixel].astype(np.float32),
+        normals_geo=normal_geo.reshape(-1, 3)[pixel],
         normals_shading=normal.reshape(-1, 3)[pixel].astype(np.float32),
         edge=edge.reshape(-1)[pixel],
         mask=mask,

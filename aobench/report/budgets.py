@@ -326,24 +326,65 @@ def leaderboard(
 
 
 # ---------------------------------------------------------------------------------------------------
-# The fetch axis: texture fetches per pixel in place of time (docs/reports.md, "Cost axes")
+# Cost axes: time, or a counted cost in its place (docs/reports.md, "Cost axes")
 # ---------------------------------------------------------------------------------------------------
 
 FETCH_COLUMN = "fetches_px_mean"  # counted by the shader (docs/timing.md, "Counted cost")
-FETCH_DISAGREE_RATIO = 1.1  # fetch counts that differ by less than 10% are not read as an order
+INSTRUCTION_COLUMN = "shader_instructions"
+FETCH_DISAGREE_RATIO = 1.1  # counts that differ by less than 10% are not read as an order
 
 
-def fetch_settings(by_method: dict[str, list[Setting]]) -> dict[str, list[Setting]]:
-    """Each setting with its cost the fetches per pixel instead of the time (the seeds' mean; a count
-    has no interval, so low = high = the value); settings without a count (Mitsuba rows, runs stored
-    before the count) are left out, and so are methods left with none."""
+@dataclass(frozen=True)
+class CostAxis:
+    """What a budget, an equal-error column and a plot's x axis measure: the time, or a counted cost
+    of each setting (the seeds' mean of ``column``; a count has no interval)."""
+
+    name: str  # "time", "fetches", "instructions": the report's --cost
+    column: str | None  # the row's column; None: the time (analysis.TIME_COLUMN with its interval)
+    unit: str  # in table headers: "<= 4 fetches/px"
+    key: str  # the suffix of the tables' CSV columns: "error_4fpx"
+    words: str  # in sentences: "fetches per pixel"
+    axis_label: str  # a plot's x axis (log scale)
+
+    @property
+    def counted(self) -> bool:
+        return self.column is not None
+
+
+TIME_AXIS = CostAxis("time", None, "ms", "ms", "time", "time per frame, median (ms, log scale); bars: 95% interval")
+FETCH_AXIS = CostAxis(
+    "fetches", FETCH_COLUMN, "fetches/px", "fpx", "fetches per pixel",
+    "texture fetches per hit pixel, counted (log scale)",
+)  # fmt: skip
+# A static count (aobench/cost.py shader_instructions): the compiled fragment programs' size, not the
+# instructions a pixel executes, which llvmpipe cannot report (Mesa 22.3 release builds print no
+# statistics) and which a loop's trip count multiplies; so it ranks code size, said wherever it is used.
+INSTRUCTION_AXIS = CostAxis(
+    "instructions", INSTRUCTION_COLUMN, "instr.", "ins", "static shader instructions",
+    "SPIR-V instructions of the compiled shaders, static: a loop counts once (log scale)",
+)  # fmt: skip
+COST_AXES = {a.name: a for a in (TIME_AXIS, FETCH_AXIS, INSTRUCTION_AXIS)}
+
+
+def cost_axis(name: str) -> CostAxis:
+    if name not in COST_AXES:
+        raise UserError(f"--cost: {name!r}: expected one of {', '.join(COST_AXES)}")
+    return COST_AXES[name]
+
+
+def axis_settings(by_method: dict[str, list[Setting]], axis: CostAxis) -> dict[str, list[Setting]]:
+    """Each setting with its cost on ``axis`` in place of the time (the seeds' mean of the counted
+    column, low = high = the value); settings without a count (Mitsuba rows, runs stored before the
+    count) are left out, and so are methods left with none. The time axis: ``by_method`` itself."""
     import dataclasses
 
+    if axis.column is None:
+        return by_method
     out: dict[str, list[Setting]] = {}
     for method, settings in by_method.items():
         moved = []
         for s in settings:
-            f = s.mean(FETCH_COLUMN)
+            f = s.mean(axis.column)
             if math.isfinite(f) and f > 0:
                 moved.append(dataclasses.replace(s, time_ms=f, time_low=f, time_high=f))
         if moved:
@@ -351,34 +392,73 @@ def fetch_settings(by_method: dict[str, list[Setting]]) -> dict[str, list[Settin
     return out
 
 
-def fetch_budgets(views: dict[str, dict[str, list[Setting]]]) -> tuple[float, ...]:
-    """Fetch budgets for the leaderboard on the fetch axis: the powers of two from the cheapest
-    setting's count up to the first at or above the dearest one's, at most 8 (the largest kept),
-    so each budget holds the settings that read at most that many texels per pixel."""
+def fetch_settings(by_method: dict[str, list[Setting]]) -> dict[str, list[Setting]]:
+    """:func:`axis_settings` on the fetch axis."""
+    return axis_settings(by_method, FETCH_AXIS)
+
+
+MAX_COUNTED_BUDGETS = 5  # as many as the time budgets: a leaderboard of five budgets fits the 1280-px page
+
+
+def counted_budgets(views: dict[str, dict[str, list[Setting]]]) -> tuple[float, ...]:
+    """Budgets for a counted cost (settings moved by :func:`axis_settings`): powers of two from the
+    first at or above the cheapest setting's count (so the cheapest fits the lowest budget) to the
+    first at or above the dearest one's, at most MAX_COUNTED_BUDGETS of them: where the counts span
+    more powers of two, every second (third, ...) one down from the top, so that each budget holds the
+    settings that cost at most that much and the cheapest still fit the lowest."""
     counts = [s.time_ms for by_method in views.values() for settings in by_method.values() for s in settings]
     if not counts:
         return ()
-    low, high = math.floor(math.log2(min(counts))), math.ceil(math.log2(max(counts)))
-    return tuple(float(2**k) for k in range(max(low, high - 7), high + 1))
+    low, high = math.ceil(math.log2(min(counts))), math.ceil(math.log2(max(counts)))
+    step = max(1, math.ceil((high - low) / (MAX_COUNTED_BUDGETS - 1)))
+    exponents = [high - step * i for i in range(MAX_COUNTED_BUDGETS) if high - step * i >= low]
+    return tuple(float(2**k) for k in sorted(exponents))
+
+
+fetch_budgets = counted_budgets
+
+
+def axis_budgets(spec: dict[str, Any], views: dict[str, dict[str, list[Setting]]], axis: CostAxis) -> tuple[float, ...]:
+    """The budgets on ``axis``: the experiment's time budgets (:func:`budgets_ms`), or powers of two
+    around the counts of ``views`` (already moved onto the axis)."""
+    return budgets_ms(spec) if axis.column is None else counted_budgets(views)
+
+
+def has_count(by_method: dict[str, list[Setting]], axis: CostAxis) -> bool:
+    """Some setting has a count on ``axis`` (a run stored before the counts has none)."""
+    if axis.column is None:
+        return True
+    return any(math.isfinite(s.mean(axis.column)) for settings in by_method.values() for s in settings)
+
+
+def cheapest_to(method_settings: list[Setting], target: float, axis: CostAxis) -> Setting | None:
+    """The setting of least cost on ``axis`` whose mean error is at most ``target`` (ties: the lower
+    error); settings without a count are not candidates."""
+    if axis.column is None:
+        return fastest_to(method_settings, target)
+    costed = [(s.mean(axis.column), s) for s in method_settings if s.error <= target]
+    costed = [(c, s) for c, s in costed if math.isfinite(c)]
+    return min(costed, key=lambda cs: (cs[0], cs[1].error))[1] if costed else None
 
 
 @dataclass(frozen=True)
 class Disagreement:
-    """Two settings of different methods on one view that time and fetches order oppositely."""
+    """Two settings of different methods on one view that time and a counted cost order oppositely."""
 
     view: str
     faster: Setting  # beyond its time interval faster than ``slower``...
-    slower: Setting  # ...which reads at least FETCH_DISAGREE_RATIO x fewer texels per pixel
+    slower: Setting  # ...which costs at least FETCH_DISAGREE_RATIO x less on the counted axis
 
 
-def order_disagreements(views: dict[str, dict[str, list[Setting]]]) -> list[Disagreement]:
-    """The pairs of settings (of different methods, on the same view) whose order by time and by
-    fetches per pixel is opposite: one's whole time interval below the other's, while it reads at
-    least FETCH_DISAGREE_RATIO x more texels per pixel. Largest disagreement first (the product of
-    the time ratio and the fetch ratio)."""
+def order_disagreements(views: dict[str, dict[str, list[Setting]]], axis: CostAxis = FETCH_AXIS) -> list[Disagreement]:
+    """The pairs of settings (of different methods, on the same view) whose order by time and by the
+    counted cost of ``axis`` is opposite: one's whole time interval below the other's, while it costs
+    at least FETCH_DISAGREE_RATIO x more. Largest disagreement first (the product of the time ratio
+    and the cost ratio)."""
+    column = axis.column or FETCH_COLUMN
     found: list[tuple[float, Disagreement]] = []
     for view, by_method in views.items():
-        every = [(m, s, s.mean(FETCH_COLUMN)) for m, settings in by_method.items() for s in settings]
+        every = [(m, s, s.mean(column)) for m, settings in by_method.items() for s in settings]
         every = [(m, s, f) for m, s, f in every if math.isfinite(f) and f > 0 and s.time_ms > 0]
         for ma, a, fa in every:
             for mb, b, fb in every:
@@ -386,3 +466,23 @@ def order_disagreements(views: dict[str, dict[str, list[Setting]]]) -> list[Disa
                     found.append((math.log(b.time_ms / a.time_ms) + math.log(fa / fb), Disagreement(view, a, b)))
     found.sort(key=lambda x: -x[0])
     return [d for _, d in found]
+
+
+def hypervolume_order(by_method: dict[str, list[Setting]]) -> list[str]:
+    """The methods by their hypervolume on the axis their settings are on (largest first), each with
+    its own view's reference point: the order the equal-cost table's hypervolume column gives."""
+    ref = reference_point(by_method)
+    if ref is None:
+        return []
+    volumes = {m: settings_hypervolume(s, ref) for m, s in by_method.items() if s}
+    return sorted(volumes, key=lambda m: (-volumes[m], m))
+
+
+def cheapest_order(by_method: dict[str, list[Setting]], target: float, axis: CostAxis) -> list[tuple[str, float]]:
+    """The methods that reach ``target`` by their least cost on ``axis`` to reach it, cheapest first."""
+    found = []
+    for m, settings in by_method.items():
+        s = cheapest_to(settings, target, axis)
+        if s is not None:
+            found.append((m, s.time_ms if axis.column is None else s.mean(axis.column)))
+    return sorted(found, key=lambda mc: (mc[1], mc[0]))

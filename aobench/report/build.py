@@ -157,13 +157,26 @@ class Files:
         ]
 
     def draw_figures(self) -> None:
-        """Draw and save every figure queued by :meth:`later`."""
+        """Draw and save every figure queued by :meth:`later`. With more than one process and FLIP
+        held to one thread (aobench/report/flip.py: one_thread), the figures that compute FLIP (the
+        image grids, the costliest) go first in the one queue every process takes from, so their
+        maps are computed on every core; otherwise they run in this process, as ``pinned`` says."""
         from aobench.report.parallel import processes, run_jobs
 
         jobs, pinned, self._jobs, self._pinned = self._jobs, self._pinned, [], []
+        workers = processes()
         if jobs or pinned:
-            self.say(f"drawing {len(jobs) + len(pinned)} figures on {processes()} process(es)")
-        run_jobs(jobs, pinned)
+            self.say(f"drawing {len(jobs) + len(pinned)} figures on {workers} process(es)")
+        if workers <= 1 or not pinned:
+            run_jobs(jobs, pinned, workers)
+            return
+        from aobench.report.flip import one_thread
+
+        with one_thread() as shared:
+            if shared:
+                run_jobs([*pinned, *jobs], workers=workers, first_here=True)
+            else:
+                run_jobs(jobs, pinned, workers)
 
     def plot_data(self, name: str, header: list[str], rows: list[list]) -> Path:
         self.figures_dir.mkdir(parents=True, exist_ok=True)

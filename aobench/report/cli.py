@@ -1,5 +1,6 @@
 """The ``report`` verb: ``aobench report RUN_DIR [RUN_DIR_B] [--allow-mixed-devices] [--out DIR]
-[--formats png,svg,pdf] [--error-scale shared|per-view] [--cost time|fetches] [--mix-gpu-cpu] [--paper]``.
+[--formats png,svg,pdf] [--error-scale shared|per-view] [--cost time|fetches|instructions] [--mix-gpu-cpu]
+[--paper]``.
 
 This module imports nothing heavy at import time (``aobench`` builds its parser from it on every
 call, ``--help`` included): the report's modules, pandas and Pillow load when the verb runs.
@@ -52,10 +53,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--cost",
-        choices=("time", "fetches"),
+        choices=("time", "fetches", "instructions"),
         default="time",
-        help="the cost axis of the leaderboard and the equal-cost tables: the measured time (default) or the "
-        'texture fetches per pixel the shaders counted (docs/reports.md, "Cost axes")',
+        help="the cost axis of the leaderboard, the overview, the equal-cost tables and the time-error figures: the "
+        "measured time (default; fetches per pixel beside it), the texture fetches per pixel the shaders counted, "
+        "or the compiled shaders' static instruction count (their size, not the work per pixel: a loop counts "
+        'once); docs/reports.md, "Cost axes"',
     )
     p.add_argument(
         "--mix-gpu-cpu",

@@ -33,6 +33,24 @@ BOUND = ("rmse_hf", "repr_rmse", "repr_pixels", "rmse_repr_in", "rmse_repr_out")
 COLUMNS = (*SPLIT, *BOUND)
 
 
+def _setting_means(rows, columns: list[str]) -> dict[str, np.ndarray]:
+    """Per setting (first-seen order) the mean of each of ``columns`` over its rows, NaN left out (NaN
+    where all are): pandas' Series.mean, computed as it is (the non-NaN values summed in row order,
+    divided by their count), over one float array instead of a Series per setting and column."""
+    values = rows[columns].to_numpy(dtype=float)
+    missing = np.isnan(values)
+    filled = np.where(missing, 0.0, values)
+    out: dict[str, np.ndarray] = {}
+    groups = rows.groupby("setting", sort=False).indices
+    for setting, index in sorted(groups.items(), key=lambda item: item[1][0]):  # first-seen order
+        count = (~missing[index]).sum(axis=0)
+        # each column's values contiguous, summed along the last axis: the order of a Series' sum
+        sums = np.ascontiguousarray(filled[index].T).sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[setting] = np.where(count > 0, sums / count, np.nan)
+    return out
+
+
 def method_picks(run: RunFolder, view: View) -> list[dict]:
     """Per method with a split or a height-field score on ``view``: its setting of least mean ``rmse``
     over seeds, with the means over those seeds (the split's parts in MSE units: ``rmse_sampling`` and
@@ -55,12 +73,12 @@ def method_picks(run: RunFolder, view: View) -> list[dict]:
     numeric = [*COLUMNS, "sampling_mse", "model_mse"]
     picks = []
     for method, m_rows in rows.groupby("method", sort=False):
-        means = m_rows.groupby("setting", sort=False)[numeric].agg(lambda c: c.astype(float).mean())
-        means = means[np.isfinite(means["rmse"])]
-        if means.empty:
+        means = _setting_means(m_rows, numeric)
+        finite = {k: v for k, v in means.items() if np.isfinite(v[numeric.index("rmse")])}
+        if not finite:
             continue
-        params = means["rmse"].idxmin()
-        row = {c: _number(means.loc[params, c]) for c in numeric}
+        params = min(finite, key=lambda k: finite[k][numeric.index("rmse")])  # the first of equal ones
+        row = {c: _number(finite[params][i]) for i, c in enumerate(numeric)}
         row["rmse_sampling"] = math.sqrt(row["sampling_mse"]) if math.isfinite(row["sampling_mse"]) else math.nan
         row["rmse_model"] = math.sqrt(row["model_mse"]) if math.isfinite(row["model_mse"]) else math.nan
         mse = row["mse"]

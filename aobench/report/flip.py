@@ -10,14 +10,23 @@ code of aobench/metrics.py and flip-evaluator's version, so a second report of t
 maps and computes none, and a changed image or a changed FLIP never reads a stale one. A cache file
 that cannot be read is computed again and rewritten; a run folder that cannot be written is reported
 once on stderr, and its maps are computed and shown all the same (docs/reports.md, "Speed").
+
+While the figures are drawn on every core (aobench/report/parallel.py), :func:`one_thread` runs
+flip-evaluator's OpenMP runtime on one thread: each process then computes its own grids' maps, a
+forked helper included (a runtime that has started its thread pool hangs in a forked child that
+asks for more than one thread), and two processes on two cores do not contend with OpenMP's
+spinning threads. The maps are the same bit for bit on one thread as on two and four
+(docs/measurements.md, "FLIP only where it is read" and "The report's FLIP on both cores").
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import io
 import sys
+from collections.abc import Iterator
 from functools import cache
 from pathlib import Path
 
@@ -26,6 +35,7 @@ import numpy as np
 from aobench.results.layout import flip_cache_file
 
 _UNWRITABLE: set[Path] = set()  # run folders whose cache could not be written, said on stderr
+_SHARED_SAID = None  # within one_thread: (lock, shared memory) naming the run folders said by any process
 FORMAT = 1  # of a cache file: one array, flip (H x W float32, NaN off the scored pixels)
 
 
@@ -96,12 +106,83 @@ class FlipCache:
         except (WriteError, OSError) as exc:
             why = str(exc) if isinstance(exc, WriteError) else f"cannot write {path}: {exc.strerror or exc}"
             self.unwritable = why
-            if self.run_path not in _UNWRITABLE:  # said once per run folder: the maps are still shown
-                _UNWRITABLE.add(self.run_path)
+            if _first_to_say(self.run_path):  # said once per run folder: the maps are still shown
                 print(
                     f"aobench: warning: FLIP maps not cached: {why} (the report shows them all the same)",
                     file=sys.stderr,
                 )
+
+
+def _first_to_say(run_path: Path) -> bool:
+    """Whether no process of this report has said yet that ``run_path`` cannot hold the cache: this
+    process's set, and within :func:`one_thread` the memory its forked helpers share with it."""
+    if run_path in _UNWRITABLE:
+        return False
+    _UNWRITABLE.add(run_path)
+    if _SHARED_SAID is None:
+        return True
+    lock, memory = _SHARED_SAID  # a byte count, then the folders' paths, each ended by a NUL
+    name = str(run_path).encode()
+    with lock:
+        used = int.from_bytes(memory[:4], "little")
+        if name in memory[4 : 4 + used].split(b"\0"):
+            return False
+        if 4 + used + len(name) + 1 <= len(memory):  # past a full page a path is said again, never lost
+            memory[4 + used : 4 + used + len(name) + 1] = name + b"\0"
+            memory[:4] = (used + len(name) + 1).to_bytes(4, "little")
+    return True
+
+
+def _openmp_runtime():
+    """flip-evaluator's OpenMP runtime (the libgomp its wheel bundles, already loaded with it), as a
+    ctypes library; None without flip-evaluator or where it bundles none."""
+    import ctypes
+    from importlib.util import find_spec
+
+    from aobench.metrics import flip_available
+
+    spec = find_spec("flip_evaluator") if flip_available() else None
+    if spec is None or spec.origin is None:
+        return None
+    libs = Path(spec.origin).parent.parent / "flip_evaluator.libs"  # auditwheel's folder beside the package
+    found = sorted(libs.glob("libgomp*.so*")) if libs.is_dir() else []
+    if len(found) != 1:
+        return None
+    try:
+        runtime = ctypes.CDLL(str(found[0]))  # the loaded copy: dlopen finds it by its path
+        runtime.omp_get_max_threads.restype = ctypes.c_int
+        runtime.omp_set_num_threads.argtypes = [ctypes.c_int]
+    except (OSError, AttributeError):
+        return None
+    return runtime
+
+
+@contextlib.contextmanager
+def one_thread() -> Iterator[bool]:
+    """flip-evaluator's OpenMP on one thread within the block, the thread count before restored after
+    it; yields whether it is (False without flip-evaluator's bundled runtime: its maps are then
+    computed in this process only, aobench/report/build.py). Within it, the warning that a run
+    folder cannot hold the cache is said once over this process and the helpers it forks."""
+    global _SHARED_SAID
+    runtime = _openmp_runtime()
+    if runtime is None:
+        yield False
+        return
+    import mmap
+    import multiprocessing
+
+    import scipy.ndimage  # noqa: F401  FLIP's filled images (aobench.metrics), loaded once before the helpers fork
+
+    before = runtime.omp_get_max_threads()
+    runtime.omp_set_num_threads(1)
+    # anonymous shared memory: a forked helper writes the same page this process reads
+    _SHARED_SAID = (multiprocessing.get_context("fork").Lock(), mmap.mmap(-1, mmap.PAGESIZE))
+    try:
+        yield True
+    finally:
+        _SHARED_SAID[1].close()
+        _SHARED_SAID = None
+        runtime.omp_set_num_threads(before)
 
 
 def _read(path: Path, shape: tuple[int, ...]) -> np.ndarray | None:

@@ -281,15 +281,20 @@ class GridMaps:
     mask: np.ndarray | None = None  # the reference's hit pixels
     uris: dict = field(default_factory=dict)  # each cell's PNG data: URI, once drawn (grid_image)
     flip_cache: FlipCache | None = None  # where the maps computed here are kept (aobench/report/flip.py)
+    flips_added: bool = False  # add_flips has run: the page's grid, the full one and --paper's share its maps
 
     def add_flips(self) -> None:
         """The FLIP maps: the worker's, stored with each score where the experiment computed FLIP;
         computed here (the costliest maps, and no colour scale needs them: by ``grid_image``, in the
-        process that draws the grid), through ``flip_cache`` when set, for a row that has none."""
+        process that draws the grid), through ``flip_cache`` when set, for a row that has none. Once
+        per grid: every drawing of it after the first reuses them."""
+        if self.flips_added:
+            return
         self.flips = [
             None if err is None else cell.flip if _same_shape(cell.flip, err) else self._flip(cell)
             for cell, err in zip(self.columns, self.errors, strict=True)
         ]
+        self.flips_added = True
 
     def _flip(self, cell: Cell) -> np.ndarray | None:
         from aobench.metrics import flip_map

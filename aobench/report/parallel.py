@@ -33,13 +33,19 @@ def processes() -> int:
 
 
 def run_jobs(
-    jobs: list[Callable[[], None]], pinned: Sequence[Callable[[], None]] = (), workers: int | None = None
+    jobs: list[Callable[[], None]],
+    pinned: Sequence[Callable[[], None]] = (),
+    workers: int | None = None,
+    first_here: bool = False,
 ) -> None:
     """Run every job once, in this process and ``workers - 1`` forked children (default
     :func:`processes`); ``pinned`` jobs run in this process only, first: those that call into a
     native thread pool, which does not survive a fork (FLIP's OpenMP threads: a forked child that
-    calls it again waits for them forever). The first failure is raised here, with a child's
-    traceback in its message."""
+    calls it again waits for them forever, unless they are held to one, aobench/report/flip.py).
+    ``first_here``: ``jobs[0]`` is taken by this process before any child is forked (the queue's
+    costliest job, put first, starts at once; a report of one image grid computes its maps in the
+    process that asked for it). The first failure is raised here, with a child's traceback in its
+    message."""
     workers = processes() if workers is None else workers
     if workers <= 1 or len(jobs) <= 1:
         for job in [*pinned, *jobs]:
@@ -48,7 +54,7 @@ def run_jobs(
     import multiprocessing
 
     ctx = multiprocessing.get_context("fork")
-    taken = ctx.Value("i", 0)  # the next job's index, shared by every process
+    taken = ctx.Value("i", 1 if first_here else 0)  # the next job's index, shared by every process
     errors = ctx.SimpleQueue()
 
     def take_jobs(in_child: bool) -> None:
@@ -81,6 +87,8 @@ def run_jobs(
     try:
         for job in pinned:
             job()
+        if first_here:
+            jobs[0]()
         take_jobs(in_child=False)
     finally:
         failed = [pid for pid in children if os.waitpid(pid, 0)[1] != 0]

@@ -42,8 +42,9 @@ def time_error_figure(
     runs=None,
     by_method=None,
     width: float | None = None,
+    axis=None,
 ) -> chart.Figure:
-    """Time against error on log-log axes: every scored run as a faint dot, each setting (seeds
+    """Time (or a counted cost, ``axis``) against error on log-log axes: every scored run as a faint dot, each setting (seeds
     averaged) as its method's marker with its 95% time interval as a horizontal error bar, and each
     method's Pareto front over its settings as a line; the reference's noise floor as a dotted line
     (RMSE only); the legend outside the axes (right of them, below them in a figure narrower than
@@ -53,8 +54,14 @@ def time_error_figure(
     runs dashed with hollow ones; else the view's rows alone. ``by_method``: the view's settings
     per method where the caller has them already (the first run's). ``title``: drawn above the
     axes ("" for none, as a paper's figure); ``machine`` is the caption's, never the title's
-    (docs/reports.md, "Figures"). ``width``: in pixels (default 8.6 in at DPI)."""
+    (docs/reports.md, "Figures"). ``width``: in pixels (default 8.6 in at DPI). ``axis``: a counted
+    cost (aobench/report/budgets.py CostAxis: fetches per pixel, static instructions) on x in place of
+    the time, each row at its count and each setting at the seeds' mean, no interval (a count has none),
+    the legend without the timing."""
+    from aobench.report import budgets as bu
+
     del machine  # the caller's caption names the machine and its load
+    counted = axis is not None and axis.counted
     runs = runs or [("", view_rows)]
     width = width or 8.6 * DPI
     height = max(3.0 * DPI, min(4.4 * DPI, width * 0.62))
@@ -70,23 +77,44 @@ def time_error_figure(
         for method, m in scored.groupby("method", sort=False):
             known = by_method.get(method) if by_method is not None and r == 0 else None
             found = known if known is not None else settings(m, metric)
+            if counted:
+                found = bu.axis_settings({method: found}, axis).get(method, [])
             points = [s for s in found if s.time_ms > 0 and s.error > 0]
             if not points:
                 continue
             colour, marker = colours[method], markers[method]
-            ax.scatter(m[TIME_COLUMN].to_numpy(float), m[metric].to_numpy(float), colour, marker, 2.0, alpha=0.35, edge=0)
+            xcol = axis.column if counted else TIME_COLUMN
+            if xcol in m:  # every run, faint (on a counted axis, those with a count)
+                xs, ys = m[xcol].to_numpy(float), m[metric].to_numpy(float)
+                if counted:
+                    keep = np.isfinite(xs) & (xs > 0)
+                    xs, ys = xs[keep], ys[keep]
+                ax.scatter(xs, ys, colour, marker, 2.0, alpha=0.35, edge=0)
             x = np.array([s.time_ms for s in points])
             y = np.array([s.error for s in points])
-            ax.xerrorbar(x, y, np.minimum([s.time_low for s in points], x), np.maximum([s.time_high for s in points], x), colour)
+            if not counted:
+                low, high = np.minimum([s.time_low for s in points], x), np.maximum([s.time_high for s in points], x)
+                ax.xerrorbar(x, y, low, high, colour)
             front = settings_front(points)
             ax.line([s.time_ms for s in front], [s.error for s in front], colour, dash=None if r == 0 else "5 3")
             prefix = f"{run_label}: " if run_label else ""
             # In a narrow figure the renderer and clock go on the label's second line.
-            label = f"{prefix}{method} ({timing_label(m)})" if width >= NARROW_PX else f"{prefix}{method}\n  {timing_label(m)}"
+            if counted:  # a count does not depend on the renderer or the clock
+                label = f"{prefix}{method}"
+            else:
+                wide = width >= NARROW_PX
+                label = f"{prefix}{method} ({timing_label(m)})" if wide else f"{prefix}{method}\n  {timing_label(m)}"
             ax.scatter(x, y, colour, marker, 4.0, face=colour if r == 0 else "white", label=label)
     if noise_floor is not None and math.isfinite(noise_floor) and noise_floor > 0 and metric == "rmse":
         ax.hline(noise_floor, "#4d4d4d", dash="1.5 3", label="reference noise floor (RMS stderr)")
-    if width >= NARROW_PX:
+    # the axis labels in full down to LABEL_PX (a half of the page's column, time beside a count), the
+    # legend below the axes under NARROW_PX
+    if counted:
+        if width >= LABEL_PX:
+            ax.xlabel, ax.ylabel = axis.axis_label, f"{_metric_label(metric)} (log scale), mean over seeds"
+        else:
+            ax.xlabel, ax.ylabel = f"{axis.words} ({axis.unit})", f"{_metric_label(metric)}, mean over seeds"
+    elif width >= LABEL_PX:
         ax.xlabel = "time per frame, median (ms, log scale); bars: 95% interval"
         ax.ylabel = f"{_metric_label(metric)} (log scale), mean over seeds"
     else:
@@ -107,6 +135,7 @@ def time_error_figure(
 
 
 NARROW_PX = 800  # narrower figures (a paper's column) put the legend below the axes
+LABEL_PX = 540  # narrower ones shorten the axis labels too
 
 
 def _metric_label(metric: str) -> str:
@@ -179,10 +208,13 @@ def sweep_figure(sweeps: list[Sweep], metric: str, title: str, machine: str = ""
     return fig
 
 
-def overview_figure(views: list[tuple[str, dict]], metric: str, width: float | None = None) -> chart.Figure:
+def overview_figure(
+    views: list[tuple[str, dict]], metric: str, width: float | None = None, xlabel: str = "time (ms)"
+) -> chart.Figure:
     """The answer at a glance: one log-log panel per view (its title the view), each method's
     settings (seeds averaged) as its marker and its Pareto front of median time against mean error
-    as a line; one legend below. ``views``: (title, settings per method) in the report's order."""
+    as a line; one legend below. ``views``: (title, settings per method) in the report's order, their
+    cost on a counted axis where the caller moved them there (``xlabel`` then says which)."""
     width = width or 8.6 * DPI
     n = max(1, len(views))
     per_row = max(min(n, 2), min(n, int(width // (2.6 * DPI))))  # a paper's column still takes two
@@ -212,7 +244,7 @@ def overview_figure(views: list[tuple[str, dict]], metric: str, width: float | N
             ax.line([s.time_ms for s in front], [s.error for s in front], colour, marker=marker, radius=3.2)
             seen.setdefault(method, chart.LegendEntry(method, colour, marker, None, ""))
         fig.text_lines(x0 + panel_w / 2, y0 - 6 - LINE_PX * len(titles[k]), titles[k])
-        ax.xlabel = "time (ms)" if k // per_row == math.ceil(n / per_row) - 1 else ""
+        ax.xlabel = xlabel if k // per_row == math.ceil(n / per_row) - 1 else ""
         ax.ylabel = _metric_label(metric) if k % per_row == 0 else ""
     if seen:
         fig.axes[0].legend_entries = list(seen.values())

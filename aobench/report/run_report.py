@@ -22,6 +22,7 @@ import numpy as np
 from aobench.definition import FALLOFF_MEANINGS, WEIGHTING_MEANINGS
 from aobench.errors import UserError
 from aobench.report import analysis as an
+from aobench.report import budgets as bu
 from aobench.report import document as doc
 from aobench.report import flags, temporal, verdicts
 from aobench.report.build import Files, slug
@@ -93,6 +94,7 @@ def write_report(
     (docs/reports.md, "Figures for a paper")."""
     if error_scale not in ERROR_SCALES:
         raise UserError(f"--error-scale: {error_scale!r}: expected one of {', '.join(ERROR_SCALES)}")
+    bu.cost_axis(cost)  # one message for a cost axis that does not exist, before anything is read
     run = load_run(run_dir)
     # the leaderboard's cost axis and whether it ranks GPU and CPU-rasterizer rows together
     # (aobench/report/verdicts.py; docs/reports.md, "Cost axes")
@@ -181,22 +183,30 @@ def run_blocks(run: RunFolder, files: Files, error_scale: str = "shared") -> lis
 
 def overview_blocks(run: RunFolder, files: Files, analyses: list[ViewAnalysis], metric: str | None) -> list:
     """Every view's time against error in one figure, under the leaderboard: the answer at a glance."""
-    views = [(a.view.title, a.by_method) for a in analyses if a.by_method]
+    axis = verdicts.chosen_axis(run)
+    views = [(a.view.title, bu.axis_settings(a.by_method, axis)) for a in analyses if a.by_method]
+    views = [(title, found) for title, found in views if found]
     if metric is None or not views:
         return []
+    if axis.counted:  # the report's cost axis (docs/reports.md, "Cost axes")
+        cost, name, xlabel = axis.words, f"overview__{axis.name}_error", f"{axis.words} ({axis.unit})"
+        what = f"{axis.words} (the seeds' mean of {axis.column}) against mean {metric}"
+    else:
+        cost, name, xlabel = "time", "overview__time_error", "time (ms)"
+        what = f"median time against mean {metric}"
     caption = (
         f"Each view's settings (seeds averaged; markers, one shape per method) and each method's Pareto front "
-        f"(lines), median time against mean {metric} on log-log axes. {machine_caption(run)} Each view's own "
+        f"(lines), {what} on log-log axes. {machine_caption(run)} Each view's own "
         "figure, with intervals and every run, is in its section."
     )
     return [
-        doc.Heading(3, f"Time against {metric}, every view"),
+        doc.Heading(3, f"{cost[0].upper()}{cost[1:]} against {metric}, every view"),
         files.later(
-            lambda: overview_figure(views, metric),
-            "overview__time_error",
+            lambda: overview_figure(views, metric, xlabel=xlabel),
+            name,
             caption,
-            f"time against {metric}, every view",
-            paper=lambda width: overview_figure(views, metric, width),
+            f"{cost} against {metric}, every view",
+            paper=lambda width: overview_figure(views, metric, width, xlabel=xlabel),
         ),
     ]
 
@@ -441,19 +451,24 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
     else:
         pareto = pareto_table(a, machine)
         blocks.append(doc.Details(f"Speed-up of every Pareto setting ({len(pareto)} rows)", [files.table(pareto)]))
-    blocks += [doc.Heading(3, "Equal time and equal error"), files.table(verdicts.equal_time_table(run, a))]
-    equal_error = verdicts.equal_error_table(run, a)
-    if equal_error is not None:
-        blocks.append(files.table(equal_error))
+    blocks += equal_cost_blocks(run, files, a)
     if regions is not None:
         blocks.append(doc.Details("Where the best settings err: depth edges, far, screen border", [files.table(regions)]))
 
     scored = an.ok_rows(view_rows, metric)
+    axis = verdicts.chosen_axis(run)
+    counted_axis = verdicts.compared_axis(axis)
+    # time and a counted cost side by side (docs/reports.md, "Cost axes"), the report's axis first;
+    # the time alone, full width, where no row has a count
+    beside = bu.has_count(a.by_method, counted_axis) and bool(bu.axis_settings(a.by_method, counted_axis))
+    half = (doc.TEXT_PX - 30) / 2 if beside else None
     if len(scored):
         title = f"{scene} / {camera}: time against {metric}"
 
         def draw_time_error(view_rows=view_rows, title=title, a=a):
-            return time_error_figure(view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method)
+            return time_error_figure(
+                view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method, width=half
+            )
 
         def paper_time_error(width, view_rows=view_rows, a=a):
             return time_error_figure(view_rows, metric, "", machine, a.noise_floor, by_method=a.by_method, width=width)
@@ -465,15 +480,19 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
             f"better); dotted: the reference's noise floor. {machine_caption(run)} Renderer and clock per method in "
             "the legend."
         )
-        blocks += [doc.Heading(3, "Time against error")]
+        heading = f"Time and {counted_axis.words} against error" if beside else "Time against error"
+        blocks += [doc.Heading(3, heading)]
         if mixed:
             blocks.append(doc.Warning_(mixed))
-        blocks.append(
-            files.later(
-                draw_time_error, f"time_error__{name}", caption, f"time against {metric}, {scene}/{camera}",
-                paper=paper_time_error,
-            )
+        time_block = files.later(
+            draw_time_error, f"time_error__{name}", caption, f"time against {metric}, {scene}/{camera}",
+            paper=paper_time_error,
         )  # fmt: skip
+        if beside:
+            count_block = _count_error_figure(run, files, a, counted_axis, half)
+            blocks.append(doc.Row([count_block, time_block] if axis.counted else [time_block, count_block]))
+        else:
+            blocks.append(time_block)
         files.plot_data(
             f"time_error__{name}",
             [
@@ -532,6 +551,66 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
 
     blocks += image_blocks(run, files, a, picks, scale, machine)
     return blocks
+
+
+def equal_cost_blocks(run: RunFolder, files: Files, a: ViewAnalysis) -> list:
+    """A view's equal-cost tables: within budgets on the report's axis (docs/reports.md, "Cost axes"),
+    the other axis's table folded under it (time and fetches per pixel side by side by default), the
+    equal-error table with the fastest time and the fewest counted cost per target, and where time and
+    the count order the methods differently."""
+    axis = verdicts.chosen_axis(run)
+    counted_axis = verdicts.compared_axis(axis)
+    other: bu.CostAxis | None = bu.TIME_AXIS if axis.counted else counted_axis
+    heading = "Equal time and equal error" if not axis.counted else f"Equal {axis.words} and equal error"
+    blocks: list = [doc.Heading(3, heading)]
+    first = verdicts.equal_time_table(run, a, axis)
+    if first is None:  # a counted axis, and no setting of this view has a count
+        blocks.append(doc.Text(f"No setting of this view has a count of {axis.words}: its equal-time table instead."))
+        first, other = verdicts.equal_time_table(run, a, bu.TIME_AXIS), None
+    assert first is not None  # the time axis has a table for every view
+    blocks.append(files.table(first))
+    second = verdicts.equal_time_table(run, a, other) if other is not None else None
+    if other is not None and second is not None and len(second):
+        what = "time" if not other.counted else f"{other.words} ({other.unit})"
+        blocks.append(doc.Details(f"Equal {what}: the same methods within {other.unit} budgets", [files.table(second)]))
+    equal_error = verdicts.equal_error_table(run, a, axis)
+    if equal_error is not None:
+        blocks.append(files.table(equal_error))
+    said = verdicts.view_disagreement_text(run, a, counted_axis)
+    if said:
+        blocks.append(doc.Text(said))
+    return blocks
+
+
+def _count_error_figure(run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.CostAxis, width: float | None):
+    """A view's counted cost (fetches per pixel, static instructions) against error, beside its time figure."""
+    view, view_rows, metric = a.view, a.rows, a.metric
+    scene, camera, name = view.scene, view.camera, slug(view.key)
+    title = f"{scene} / {camera}: {axis.words} against {metric}"
+    static = (
+        " A static count of the compiled fragment shaders (a loop counts once), not the instructions a pixel executes."
+        if axis.name == "instructions"
+        else " Counted by the shaders' fetch-counting builds, post passes and SAO's depth MIP chain included "
+        '(docs/timing.md, "Counted cost"): the same on any machine.'
+    )
+    caption = (
+        f"The same runs as the time figure: each run with a count (faint dots) and each setting, seeds averaged "
+        f"(markers, one shape per method), on log-log axes: {axis.words} (the seeds' mean of {axis.column}) against "
+        f"{metric}; lines: each method's Pareto front on this axis; dotted: the reference's noise floor.{static} "
+        "Mitsuba methods have no count."
+    )
+
+    def draw(view_rows=view_rows, title=title, a=a):
+        return time_error_figure(
+            view_rows, metric, title, "", a.noise_floor, by_method=a.by_method, width=width, axis=axis
+        )
+
+    def paper(w, view_rows=view_rows, a=a):
+        return time_error_figure(view_rows, metric, "", "", a.noise_floor, by_method=a.by_method, width=w, axis=axis)
+
+    return files.later(
+        draw, f"{axis.name}_error__{name}", caption, f"{axis.words} against {metric}, {scene}/{camera}", paper=paper
+    )
 
 
 def _time_error_rows(a: ViewAnalysis, machine: str) -> list[list]:

@@ -16,6 +16,11 @@ by raw ``rmse`` against the experiment's one definition). Methods on the Mitsuba
 tracer, on the CPU) are left out of the GL methods' time budgets and get their own leaderboard:
 their times compare renderers, not algorithms (docs/reports.md, "CPU methods").
 
+The cost the budgets are in is the report's cost axis (``aobench report --cost``, budgets.CostAxis):
+the time, the counted fetches per pixel, or the shaders' static instruction count; the default
+report sets fetches beside the time in each view's tables, and says where the two order the
+methods differently (docs/reports.md, "Cost axes").
+
 Everything is read from the stored rows and the manifest through the run folder's contract
 (aobench/results); no planner or plugin is imported.
 """
@@ -328,12 +333,17 @@ def _leaderboard_table(
     caption: str,
     unit: str = "ms",
 ) -> Table:
-    """``unit``: the budgets' unit, "ms" or "fetches/px" (the fetch axis: keys end in "fpx")."""
-    u = "ms" if unit == "ms" else "fpx"
+    """``unit``: the budgets' unit, a cost axis's (bu.CostAxis.unit: "ms", "fetches/px" with keys
+    ending in "fpx", "instr." with keys ending in "ins")."""
+    u = next((a.key for a in bu.COST_AXES.values() if a.unit == unit), "ms")
+    # a count's budgets bare in the headers, its unit in the title: up to eight of them fit 1280 px
+    suffix = f" {unit}" if unit == "ms" else ""
+    if unit != "ms":
+        title += f" ({unit})"
     columns = [Column("method", "method"), Column("figure", "figure")]
     for b in budgets:
         columns += [
-            Column(f"geomean_{b:g}{u}", f"<= {b:g} {unit}", True),
+            Column(f"geomean_{b:g}{u}", f"<= {b:g}{suffix}", True),
             Column(f"ci_low_{b:g}{u}", f"95% low <= {b:g} {unit}", True),
             Column(f"ci_high_{b:g}{u}", f"95% high <= {b:g} {unit}", True),
             Column(f"rank_{b:g}{u}", "rank", True),
@@ -381,22 +391,44 @@ def _leaderboard_table(
     return t
 
 
-def _caption(metric_text: str, budgets_note: str) -> str:
+def _caption(metric_text: str, budgets_note: str, axis: bu.CostAxis = bu.TIME_AXIS) -> str:
+    if axis.counted:
+        fits = (
+            f"settings whose {axis.words} (the seeds' mean of {axis.column}) are at most the budget (a count has no "
+            "interval, so nothing is uncertain)"
+        )
+        volume = f"log10 {axis.words} x log10 error"
+        point = f"{bu.HYPERVOLUME_TIME_FACTOR:g} x the view's dearest setting's count"
+    else:
+        fits = (
+            "settings whose time fits the budget: the upper end of the time's 95% interval at most the budget "
+            f"('{UNCERTAIN} on k/N': on k views a setting whose interval the budget cuts would do better; it is not "
+            "counted)"
+        )
+        volume = "log10 time x log10 error"
+        point = f"{bu.HYPERVOLUME_TIME_FACTOR:g} x the view's slowest median time"
     return (
         f"Per budget: the geometric mean over views of the method's best {metric_text} (mean over seeds) among its "
-        "settings whose time fits the budget: the upper end of the time's 95% interval at most the budget "
-        f"('{UNCERTAIN} on k/N': on k views a setting whose interval the budget cuts would do better; it is not "
-        "counted). In brackets its 95% bootstrap interval over views and seeds "
+        f"{fits}. In brackets its 95% bootstrap interval over views and seeds "
         f"({bu.BOOTSTRAP_RESAMPLES} resamples, seed {bu.BOOTSTRAP_SEED}, percentile). Rank: 1 + the number of "
         "methods better beyond doubt: the 95% bootstrap interval of the two methods' ratio, on the same resampled "
         "views, lies wholly below 1 (paired, so that how the views differ does not hide a method that wins on "
         "every view); '=2': a rank shared with a method the bootstrap does not tell apart. Only methods that fit "
         "the budget on every view are ranked "
-        "('(k/N)': it fits on k of N views only). Hypervolume: the area its settings dominate in log10 time x "
-        "log10 error (decades squared, larger is better) below each view's reference point "
-        f"({bu.HYPERVOLUME_TIME_FACTOR:g} x the view's slowest median time, error {bu.HYPERVOLUME_ERROR:g} or the "
-        f"view's largest), the mean over the views it covers.{budgets_note}"
+        f"('(k/N)': it fits on k of N views only). Hypervolume: the area its settings dominate in {volume} "
+        f"(decades squared, larger is better) below each view's reference point ({point}, error "
+        f"{bu.HYPERVOLUME_ERROR:g} or the view's largest), the mean over the views it covers.{budgets_note}"
     )
+
+
+def chosen_axis(run) -> bu.CostAxis:
+    """The report's cost axis (``aobench report --cost``; time where the run object has none)."""
+    return bu.cost_axis(getattr(run, "cost_axis", "time") or "time")
+
+
+def compared_axis(axis: bu.CostAxis) -> bu.CostAxis:
+    """The counted axis the report sets beside the time: the chosen one, fetches when it is time."""
+    return axis if axis.counted else bu.FETCH_AXIS
 
 
 def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) -> list:
@@ -407,18 +439,22 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
     budgets = bu.budgets_ms(run.spec)
     verdicts = {a.view.key: view_verdict(run, a) for a in usable}
     kinds = next(iter(verdicts.values())).kinds
-    on_fetches = getattr(run, "cost_axis", "time") == "fetches"
-    # what the default report says about the other axis: computed on the time axis's settings
-    disagreement = None if on_fetches else disagreement_text(verdicts)
-    if on_fetches:  # the fetch axis (docs/reports.md, "Cost axes"): counts in place of times
+    axis = chosen_axis(run)
+    on_fetches = axis.counted  # a counted cost in place of the time (docs/reports.md, "Cost axes")
+    # what the report says about the other axis: time against the chosen count (fetches by default),
+    # computed on the time axis's settings, the leaderboard's and the equal-cost tables'
+    disagreement = disagreement_text(verdicts, compared_axis(axis), run=run, analyses=usable, suggest=not on_fetches)
+    if on_fetches:
         import dataclasses
 
         verdicts = {
-            key: dataclasses.replace(v, by_method=bu.fetch_settings(v.by_method), raw=bu.fetch_settings(v.raw))
+            key: dataclasses.replace(
+                v, by_method=bu.axis_settings(v.by_method, axis), raw=bu.axis_settings(v.raw, axis)
+            )
             for key, v in verdicts.items()
         }
-        budgets = bu.fetch_budgets({key: v.by_method for key, v in verdicts.items()})
-    unit = "fetches/px" if on_fetches else "ms"
+        budgets = bu.counted_budgets({key: v.by_method for key, v in verdicts.items()})
+    unit = axis.unit
 
     def split(which: str, attr: str) -> dict[str, dict[str, list[an.Setting]]]:
         # the views where the group has settings: a view of the path tracer alone leaves no GL method unranked
@@ -455,7 +491,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
         else ""
     )
     if on_fetches:
-        blocks.append(doc.Text(FETCH_AXIS_TEXT))
+        blocks.append(doc.Text(AXIS_TEXT[axis.name]))
     if cpu_methods:
         blocks.append(doc.Text(cpu_reason(run, cpu_methods, gl_methods)))
     devices = None if on_fetches or getattr(run, "mix_gpu_cpu", False) else gpu_cpu_refusal(run, gl_methods)
@@ -483,13 +519,14 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
             files.table(
                 _leaderboard_table(
                     "leaderboard",
-                    f"Leaderboard over {len(gl_own)} view(s): each method's own figure within each time budget",
+                    f"Leaderboard over {len(gl_own)} view(s): each method's own figure within each "
+                    f"{'time' if not on_fetches else axis.words} budget",
                     standings,
                     budgets,
                     len(gl_own),
                     gl_figures,
                     raw=own_terms,
-                    caption=_caption("figure (column 'figure')", note),
+                    caption=_caption("figure (column 'figure')", note, axis),
                     unit=unit,
                 )
             )
@@ -507,7 +544,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
                         len(gl_raw),
                         dict.fromkeys(gl_methods, RMSE),
                         raw=False,
-                        caption=_caption(f"raw {metric}", ""),
+                        caption=_caption(f"raw {metric}", "", axis),
                         unit=unit,
                     )
                 )
@@ -537,11 +574,22 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
 
 
 FETCH_AXIS_TEXT = (
-    "Cost axis: texture fetches per hit pixel (fetches_px_mean, counted by each shader's fetch-counting build; "
-    'docs/timing.md, "Counted cost") in place of time: a budget holds the settings that read at most that many '
-    "texels per pixel, a cost that does not depend on the machine. A count has no interval, so no view is "
+    "Cost axis: texture fetches per hit pixel (fetches_px_mean, counted by each shader's fetch-counting build, "
+    "a pipeline's post passes and SAO's depth MIP chain included; docs/timing.md, \"Counted cost\") in place of "
+    "time: a budget holds the settings that read at most that many texels per pixel, a cost that does not depend "
+    "on the machine. A count has no interval, so no view is uncertain; Mitsuba methods have no count and are left "
+    "out."
+)
+INSTRUCTION_AXIS_TEXT = (
+    "Cost axis: static shader instructions (shader_instructions: the SPIR-V instructions of the compiled fragment "
+    'programs, a pipeline\'s post passes summed; docs/timing.md, "Counted cost") in place of time. This is the '
+    "shaders' size, not the instructions a pixel executes: a loop counts once, so settings of one method that "
+    "differ in sample, step or direction counts cost about the same here however many iterations they run. Read "
+    "it as the error a method reaches within a code size (register pressure, instruction cache, compile time), "
+    "not as work per pixel; --cost fetches or time rank the work. A count has no interval, so no view is "
     "uncertain; Mitsuba methods have no count and are left out."
 )
+AXIS_TEXT = {"fetches": FETCH_AXIS_TEXT, "instructions": INSTRUCTION_AXIS_TEXT}
 
 
 def gpu_cpu_refusal(run, gl_methods: list[str]) -> str | None:
@@ -567,29 +615,134 @@ def gpu_cpu_refusal(run, gl_methods: list[str]) -> str | None:
     )
 
 
-def disagreement_text(verdicts: dict[str, ViewVerdict]) -> str | None:
-    """Where time and fetches per pixel order the GL settings differently (bu.order_disagreements),
-    as one sentence with the largest case; None without fetch counts."""
+def _setting_words(s: an.Setting) -> str:
+    """'(directions=8, steps=8)': a setting by the parameters its method sweeps on the view."""
+    return f"({an.labelled_setting(s, an.swept_params(s.frame))})"
+
+
+def _count_text(axis: bu.CostAxis, value: float) -> str:
+    return f"{value:.3g} {axis.unit}"
+
+
+def disagreement_text(
+    verdicts: dict[str, ViewVerdict], axis: bu.CostAxis = bu.FETCH_AXIS, run=None, analyses=None, suggest: bool = True
+) -> str | None:
+    """Where time and the counted cost of ``axis`` order the GL settings differently (pairs of settings,
+    bu.order_disagreements, as in the leaderboard) and, given ``run`` and ``analyses``, on how many
+    views the equal-cost tables order the methods differently (:func:`table_disagreements`); one
+    paragraph with the largest case; None without counts. ``suggest``: name ``--cost fetches`` (a
+    report on the time axis)."""
     gl = {key: {m: s for m, s in v.by_method.items() if group_of(v, m) == GL} for key, v in verdicts.items()}
-    counted = any(math.isfinite(s.mean(bu.FETCH_COLUMN)) for by in gl.values() for ss in by.values() for s in ss)
+    column = axis.column or bu.FETCH_COLUMN
+    counted = any(math.isfinite(s.mean(column)) for by in gl.values() for ss in by.values() for s in ss)
     if not counted:
         return None
-    found = bu.order_disagreements(gl)
+    found = bu.order_disagreements(gl, axis)
+    noun = "texels" if axis.name == "fetches" else "instructions"
+    if not found:
+        text = (
+            f"Time and {axis.words} order the GL methods' settings alike on every view (no pair is faster "
+            f"beyond its time interval while costing {bu.FETCH_DISAGREE_RATIO:g}x more {noun})."
+        )
+    else:
+        d = found[0]
+        fa, fb = d.faster.mean(column), d.slower.mean(column)
+        views = len({x.view for x in found})
+        verb = "reads more texels" if axis.name == "fetches" else f"has more {axis.words}"
+        text = (
+            f"Time and {axis.words} disagree on {len(found)} pair(s) of settings on {views} view(s): e.g. on "
+            f"{d.view}, {d.faster.method} {_setting_words(d.faster)} is faster than {d.slower.method} "
+            f"{_setting_words(d.slower)} "
+            f"({d.faster.time_ms:.3g} vs {d.slower.time_ms:.3g} ms) but {verb} ({fa:.3g} vs {fb:.3g}"
+            f"{' per pixel' if axis.name == 'fetches' else ''})."
+        )
+        if axis.name == "fetches" and suggest:
+            text += (
+                " On a GPU, where a fetch is cheap until its cache misses, such orders can change: "
+                "`aobench report --cost fetches` ranks by the counts."
+            )
+    if run is not None and analyses:
+        per_view = {a.view.title: table_disagreements(run, a, axis) for a in analyses}
+        differing = [title for title, found_here in per_view.items() if found_here]
+        if differing:
+            text += (
+                f" The equal-cost tables order the methods differently on {len(differing)} of {len(per_view)} "
+                f"view(s) ({', '.join(differing[:4])}{', ...' if len(differing) > 4 else ''}); each view's section "
+                "says where."
+            )
+        else:
+            text += (
+                f" The equal-cost tables order the methods alike on time and on {axis.words} on every view "
+                "(by hypervolume, and by the cheapest to reach each target error)."
+            )
+    return text
+
+
+def table_disagreements(run, a, axis: bu.CostAxis) -> list[str]:
+    """Where a view's equal-cost tables order its GL methods differently on time and on ``axis``: by
+    hypervolume (the equal-time table's column against the counted table's), a pair whose order flips
+    with each side at least bu.FETCH_DISAGREE_RATIO x ahead; and per target error, the fastest method
+    (its time interval wholly below the other's) is not the cheapest on the counted axis (by at least
+    that ratio). Each case as a clause; [] where they agree or nothing is counted."""
+    verdict = view_verdict(run, a)
+    gl = {m: s for m, s in verdict.by_method.items() if group_of(verdict, m) == GL}
+    counted = bu.axis_settings(gl, axis)
+    if len(counted) < 2:
+        return []
+    out: list[str] = []
+    r = bu.FETCH_DISAGREE_RATIO
+    ref_t, ref_c = bu.reference_point(gl), bu.reference_point(counted)
+    if ref_t is not None and ref_c is not None:
+        hv_t = {m: bu.settings_hypervolume(gl[m], ref_t) for m in counted}
+        hv_c = {m: bu.settings_hypervolume(counted[m], ref_c) for m in counted}
+        flips = [(x, y) for x in counted for y in counted if x != y and hv_t[x] > r * hv_t[y] and hv_c[y] > r * hv_c[x]]
+        if flips:
+
+            def size(xy):
+                x, y = xy
+                return (hv_t[x] - hv_t[y]) / max(hv_t[x], 1e-300) + (hv_c[y] - hv_c[x]) / max(hv_c[y], 1e-300)
+
+            x, y = max(flips, key=size)
+            out.append(
+                f"by hypervolume {x} leads {y} on time ({hv_t[x]:.3g} vs {hv_t[y]:.3g}) and {y} leads {x} on "
+                f"{axis.words} ({hv_c[y]:.3g} vs {hv_c[x]:.3g})"
+            )
+    for e, source in bu.error_targets(run.spec, verdict.raw):
+        by_time = bu.cheapest_order(gl, e, bu.TIME_AXIS)
+        by_count = bu.cheapest_order(gl, e, axis)
+        if not by_time or not by_count or by_time[0][0] == by_count[0][0]:
+            continue
+        fast, cheap = by_time[0][0], by_count[0][0]
+        s_fast, s_cheap = bu.fastest_to(gl[fast], e), bu.fastest_to(gl[cheap], e)
+        c_fast, c_cheap = dict(by_count).get(fast, math.inf), by_count[0][1]
+        if s_fast is None or s_cheap is None or not s_fast.time_high < s_cheap.time_low:
+            continue
+        if not c_fast >= r * c_cheap:
+            continue
+        out.append(
+            f"to reach {e:.3g} ({source}) {fast} is fastest ({s_fast.time_ms:.3g} vs {s_cheap.time_ms:.3g} ms for "
+            f"{cheap}) but {cheap} costs least in {axis.words} ({_count_text(axis, c_cheap)} vs "
+            + (_count_text(axis, c_fast) if math.isfinite(c_fast) else "no count")
+            + f" for {fast})"
+        )
+    return out
+
+
+def view_disagreement_text(run, a, axis: bu.CostAxis) -> str | None:
+    """The sentence under a view's equal-cost tables: where time and ``axis`` order its methods
+    differently (:func:`table_disagreements`), or that they agree; None without counts."""
+    verdict = view_verdict(run, a)
+    gl = {m: s for m, s in verdict.by_method.items() if group_of(verdict, m) == GL}
+    if not bu.axis_settings(gl, axis):
+        return None
+    found = table_disagreements(run, a, axis)
     if not found:
         return (
-            "Time and fetches per pixel order the GL methods' settings alike on every view (no pair is faster "
-            f"beyond its time interval while reading {bu.FETCH_DISAGREE_RATIO:g}x more texels)."
+            f"Time and {axis.words} order this view's GL methods alike in the equal-cost tables (by hypervolume, "
+            f"and by the cheapest to reach each target error, beyond the time intervals and {bu.FETCH_DISAGREE_RATIO:g}x "
+            "in the counts)."
         )
-    d = found[0]
-    fa, fb = d.faster.mean(bu.FETCH_COLUMN), d.slower.mean(bu.FETCH_COLUMN)
-    views = len({x.view for x in found})
-    return (
-        f"Time and fetches per pixel disagree on {len(found)} pair(s) of settings on {views} view(s): e.g. on "
-        f"{d.view}, {d.faster.method} {d.faster.key} is faster than {d.slower.method} {d.slower.key} "
-        f"({d.faster.time_ms:.3g} vs {d.slower.time_ms:.3g} ms) but reads more texels ({fa:.3g} vs {fb:.3g} per "
-        "pixel). On a GPU, where a fetch is cheap until its cache misses, such orders can change: "
-        "`aobench report --cost fetches` ranks by the counts."
-    )
+    return f"Time and {axis.words} order this view's GL methods differently: " + "; ".join(found) + "."
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -606,49 +759,82 @@ def _uses_other_figures(verdict: ViewVerdict) -> bool:
     return any(f != RMSE for f in verdict.figure.values())
 
 
-def equal_time_table(run, a) -> Table:
-    """Each method's best error by its own figure among its settings that fit each time budget (the
-    upper end of the time interval within it), what a setting the budget leaves uncertain would
-    reach, the raw rmse of the pick, and its hypervolume."""
+def equal_time_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
+    """Each method's best error by its own figure among its settings that fit each budget on ``axis``
+    (default: the report's, :func:`chosen_axis`): on time, the upper end of the time interval within
+    it, with what a setting the budget leaves uncertain would reach; on a counted cost, the count at
+    most the budget. The raw rmse of the pick, and its hypervolume. None on a counted axis where no
+    setting of the view has a count."""
+    axis = axis or chosen_axis(run)
     verdict = view_verdict(run, a)
-    budgets = bu.budgets_ms(run.spec)
-    ref = bu.reference_point(verdict.by_method)
+    by_method = bu.axis_settings(verdict.by_method, axis)
+    if axis.counted and not by_method:
+        return None
+    budgets = bu.axis_budgets(run.spec, {a.view.key: by_method}, axis)
+    ref = bu.reference_point(by_method)
     own = _uses_other_figures(verdict)
+    u, unit = axis.key, axis.unit
+    # a count's budgets bare in the headers (its unit in the title): eight of them still fit 1280 px
+    shown_unit = "" if axis.counted else f" {unit}"
     columns = [Column("method", "method"), Column("group", "group"), Column("figure", "figure")]
     for b in budgets:
-        key = f"{b:g}ms"
-        columns += [Column(f"error_{key}", f"<= {b:g} ms", True)]
+        key = f"{b:g}{u}"
+        columns += [Column(f"error_{key}", f"<= {b:g}{shown_unit}", True)]
         columns += [Column(f"rmse_{key}", "raw rmse", True)]
         columns += [
-            Column(f"setting_{key}", f"setting <= {b:g} ms"),
-            Column(f"uncertain_{key}", f"{UNCERTAIN} <= {b:g} ms", True),
-            Column(f"uncertain_setting_{key}", f"{UNCERTAIN} setting <= {b:g} ms"),
+            Column(f"setting_{key}", f"setting <= {b:g} {unit}"),
+            Column(f"uncertain_{key}", f"{UNCERTAIN} <= {b:g} {unit}", True),
+            Column(f"uncertain_setting_{key}", f"{UNCERTAIN} setting <= {b:g} {unit}"),
         ]
     columns.append(Column("hypervolume", "hypervolume", True))
-    cpu = [m for m in verdict.by_method if group_of(verdict, m) == CPU]
+    cpu = [m for m in by_method if group_of(verdict, m) == CPU]
+    if axis.counted:
+        name = f"equal_{axis.name}__{slug(a.view.key)}"
+        title = (
+            f"{a.view.title}: equal {axis.words}, each method's best error (its own figure) within each budget "
+            f"({axis.unit})"
+        )
+        fits = (
+            f"whose {axis.words} (the seeds' mean of {axis.column}) are at most the budget ('-': none fits; a count "
+            "has no interval, so nothing is uncertain). "
+            + (
+                "The count is the compiled shaders' static size, not the instructions a pixel executes: a loop "
+                "counts once, so one method's settings of more samples or steps cost about the same here. "
+                if axis.name == "instructions"
+                else ""
+            )
+        )
+        volume = f"log10 {axis.words} x log10 error"
+    else:
+        name = f"equal_time__{slug(a.view.key)}"
+        title = f"{a.view.title}: equal time, each method's best error (its own figure) within each budget"
+        fits = (
+            "whose time's 95% interval lies within the budget (its upper end at most the budget; '-': none fits); "
+            f"'({UNCERTAIN} 0.031)': a setting whose interval the budget cuts would reach that, not counted. "
+        )
+        volume = "log10 time x log10 error"
     t = Table(
-        f"equal_time__{slug(a.view.key)}",
-        f"{a.view.title}: equal time, each method's best error (its own figure) within each budget",
+        name,
+        title,
         columns,
         caption=(
-            "The lowest mean error over seeds, by the figure in column 'figure', among the method's settings whose "
-            "time's 95% interval lies within the budget (its upper end at most the budget; '-': none fits); "
-            f"'({UNCERTAIN} 0.031)': a setting whose interval the budget cuts would reach that, not counted. "
+            "The lowest mean error over seeds, by the figure in column 'figure', among the method's settings "
+            + fits
             + ("Raw rmse: the same setting's RMSE against the experiment's reference. " if own else "")
             + (
                 f"CPU rows ({', '.join(cpu)}): timed on the Mitsuba backend, not comparable with the GL rows' times. "
                 if cpu
                 else ""
             )
-            + "Hypervolume: the area its settings dominate in log10 time x log10 error below the reference point "
-            f"{ref.text() if ref else '-'} (decades squared, larger is better)."
+            + f"Hypervolume: the area its settings dominate in {volume} below the reference point "
+            f"{_reference_text(ref, axis)} (decades squared, larger is better)."
         ),
     )
-    t.hidden = {f"{k}_{b:g}ms" for b in budgets for k in ("setting", "uncertain", "uncertain_setting")}
+    t.hidden = {f"{k}_{b:g}{u}" for b in budgets for k in ("setting", "uncertain", "uncertain_setting")}
     if not own:
-        t.hidden |= {f"rmse_{b:g}ms" for b in budgets}
-    for method in _ordered(verdict, list(verdict.by_method)):
-        settings = verdict.by_method[method]
+        t.hidden |= {f"rmse_{b:g}{u}" for b in budgets}
+    for method in _ordered(verdict, list(by_method)):
+        settings = by_method[method]
         swept = a.swept.get(method, [])
         figure = verdict.figure.get(method, RMSE)
         raw: dict = {
@@ -660,7 +846,7 @@ def equal_time_table(run, a) -> Table:
         shown: dict = {}
         picked = []
         for b in budgets:
-            key = f"{b:g}ms"
+            key = f"{b:g}{u}"
             best = bu.best_within(settings, b)
             doubt = bu.better_uncertain(settings, b, best)
             raw[f"error_{key}"] = best.error if best else math.nan
@@ -680,6 +866,14 @@ def equal_time_table(run, a) -> Table:
     return t
 
 
+def _reference_text(ref: bu.Reference | None, axis: bu.CostAxis) -> str:
+    if ref is None:
+        return "-"
+    if not axis.counted:
+        return ref.text()
+    return f"({ref.time_ms:.4g} {axis.unit}, {ref.error:.4g})"
+
+
 def _has_corrected(settings: dict[str, list[an.Setting]]) -> bool:
     for found in settings.values():
         for s in found:
@@ -688,34 +882,70 @@ def _has_corrected(settings: dict[str, list[an.Setting]]) -> bool:
     return False
 
 
-def equal_error_table(run, a) -> Table | None:
-    """Each method's fastest median time to reach each target error by its own figure; with the
-    load-corrected time beside it where the run folder has one."""
+def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
+    """Each method's cheapest setting to reach each target error by its own figure, on time and on a
+    counted cost side by side: the fastest median time (with the load-corrected time beside it where
+    the run folder has one) and the least count on ``axis`` (default: the report's when it is counted,
+    fetches per pixel when it is time), the report's axis first. The count's column is left out where
+    no setting of the view has one."""
+    axis = axis or chosen_axis(run)
+    counted_axis = compared_axis(axis)
     verdict = view_verdict(run, a)
     targets = bu.error_targets(run.spec, verdict.raw)
     if not targets:
         return None
     corrected = _has_corrected(verdict.by_method)
+    with_count = bu.has_count(verdict.by_method, counted_axis)
+    count_first = axis.counted
+    cname = counted_axis.name
     columns = [Column("method", "method"), Column("group", "group"), Column("figure", "figure")]
     for i, (e, _source) in enumerate(targets):
-        columns.append(Column(f"time_{i}", f"<= {e:.3g} (ms)", True))
+        time_cols = [Column(f"time_{i}", f"<= {e:.3g} (ms)" if not count_first else "fastest (ms)", True)]
         if corrected:
-            columns.append(Column(f"time_corrected_{i}", "load-corrected (ms)", True))
+            time_cols.append(Column(f"time_corrected_{i}", "load-corrected (ms)", True))
+        count_cols = (
+            [
+                Column(
+                    f"{cname}_{i}",
+                    f"<= {e:.3g} ({counted_axis.unit})" if count_first else f"fewest {counted_axis.unit}",
+                    True,
+                )
+            ]
+            if with_count
+            else []
+        )
+        columns += [*count_cols, *time_cols] if count_first else [*time_cols, *count_cols]
         columns += [
             Column(f"time_high_{i}", f"95% high {i} (ms)", True),
             Column(f"rmse_{i}", "raw rmse", True),
             Column(f"setting_{i}", f"setting {i}"),
         ]
+        if with_count:
+            columns.append(Column(f"{cname}_setting_{i}", f"{cname} setting {i}"))
     cpu = [m for m in verdict.by_method if group_of(verdict, m) == CPU]
+    count_text = (
+        f" and the least {counted_axis.words} ({counted_axis.unit}: the seeds' mean of {counted_axis.column}), which "
+        "need not be the fastest setting's"
+        + (
+            "; a static count of the compiled shaders, not the instructions a pixel executes (a loop counts once)"
+            if counted_axis.name == "instructions"
+            else ""
+        )
+        + (" (CPU rows have no count)." if cpu else ".")
+        if with_count
+        else "."
+    )
     t = Table(
         f"equal_error__{slug(a.view.key)}",
-        f"{a.view.title}: equal error, each method's fastest time to reach each error (its own figure)",
+        f"{a.view.title}: equal error, each method's cheapest setting to reach each error (its own figure)",
         columns,
         caption=(
-            "The lowest median time among the method's settings whose mean error over seeds, by the figure in column "
-            "'figure', is at most the target ('-': none reaches it). Targets: "
+            "Per target error, among the method's settings whose mean error over seeds, by the figure in column "
+            "'figure', is at most the target ('-': none reaches it): the lowest median time (ms)"
+            + count_text
+            + " Targets: "
             + "; ".join(f"{e:.4g} ({source})" for e, source in targets)
-            + ". Raw rmse: that setting's RMSE against the experiment's reference."
+            + ". Raw rmse: the fastest setting's RMSE against the experiment's reference."
             + (
                 ' Load-corrected: the time scaled by the quiet calibration over the row\'s own (docs/timing.md, "Load-corrected time").'
                 if corrected
@@ -728,7 +958,7 @@ def equal_error_table(run, a) -> Table | None:
             )
         ),
     )
-    t.hidden = {f"{k}_{i}" for i in range(len(targets)) for k in ("setting", "time_high")}
+    t.hidden = {f"{k}_{i}" for i in range(len(targets)) for k in ("setting", "time_high", f"{cname}_setting")}
     if not _uses_other_figures(verdict):
         t.hidden |= {f"rmse_{i}" for i in range(len(targets))}
     for method in _ordered(verdict, list(verdict.by_method)):
@@ -745,6 +975,10 @@ def equal_error_table(run, a) -> Table | None:
             raw[f"setting_{i}"] = an.labelled_setting(fastest, swept) if fastest else None
             if corrected:
                 raw[f"time_corrected_{i}"] = fastest.median(CORRECTED_TIME) if fastest else math.nan
+            if with_count:
+                cheapest = bu.cheapest_to(settings, e, counted_axis)
+                raw[f"{cname}_{i}"] = cheapest.mean(str(counted_axis.column)) if cheapest else math.nan
+                raw[f"{cname}_setting_{i}"] = an.labelled_setting(cheapest, swept) if cheapest else None
             if fastest is not None:
                 picked.append(fastest)
         t.add(raw, {"figure": figure_label(figure, _powers(picked))})

@@ -175,6 +175,17 @@ class SAOPass(ScreenPass):
         self.mips.use(location=self.mip_unit)
         super().execute()
 
+    def extra_reads(self) -> dict[str, int]:
+        """The texels the chain's compute passes read per frame (aobench/cost.py counts them with the
+        AO pass's fetches): _LEVEL0 and _DOWNSAMPLE have no loop and one read per invocation inside
+        the level they write, so level 0 reads the view depth once per texel and level m + 1 reads
+        level m once per texel of its own."""
+        w, h = self.sizes[0]
+        return {
+            "depth mip chain: u_view_depth": w * h,
+            "depth mip chain: levels": sum(lw * lh for lw, lh in self.sizes[1:]),
+        }
+
     def release(self) -> None:
         release_gl(self.frame.ctx, self.mips)
         super().release()

@@ -164,13 +164,16 @@ class Worker:
             (spec["gbuffer_key"], spec["channels"]) if isinstance(spec, dict) else (spec.gbuffer_key, spec.channels)
         )
         cached = self.store.get("gbuffer", key, task.fresh_after)
-        if cached is not None:
+        # the key holds the channels and the G-buffer's code, so an entry lacking a channel asked for
+        # (stored before the channel existed) is never its key's; read as a miss all the same
+        if cached is not None and all(c in cached.arrays for c in channels):
             a = cached.arrays
             return GBuffer(
                 camera=cam,
                 mask=a["mask"],
                 view_depth=a.get("view_depth"),
                 view_normal=a.get("view_normal"),
+                view_normal_geo=a.get("view_normal_geo"),
                 time_ms=cached.metadata["time_ms"],
             )
         g = self.gbuffer_renderer.render(scene, cam, tuple(channels))
@@ -429,9 +432,10 @@ class Worker:
                 self.quiet.observe(timed.calibration_ms, timed.load_avg)
             accessibility = check_accessibility(passes[-1].read(), g.mask.shape, task.method)
             own = check_accessibility(p.read(), g.mask.shape, task.method) if stages else None
-            # untimed, after the timed runs: the method's fetches per pixel from its fetch-counting
-            # build and its shader's instruction count (docs/timing.md, "Counted cost")
-            cost = self._cost(method, frame, task.params)
+            # untimed, after the timed runs: the fetches per pixel from the fetch-counting builds and
+            # the shaders' instruction count, of the pipeline and of the method alone (docs/timing.md,
+            # "Counted cost")
+            cost, own_cost = self._cost(method, frame, task.params, [(self._instance(n), q) for n, q in task.post])
         finally:
             for stage in (*stages, p):
                 stage.release()
@@ -466,17 +470,20 @@ class Worker:
             "method_time_ms": statistics.median(method_times),
             "post_time_ms": 0.0,
             **common,
+            **own_cost,
         }
         return accessibility, meta, (own, own_meta)
 
-    def _cost(self, method, frame, params) -> dict:
-        """The run's counted-cost columns (aobench/cost.py COST_COLUMNS): the method's own pass, not
-        its post passes; NaN with the reason in ``cost_note`` where they cannot be had."""
-        from aobench.cost import cost_columns, unavailable
+    def _cost(self, method, frame, params, post=()) -> tuple[dict, dict]:
+        """The counted-cost columns (aobench/cost.py COST_COLUMNS) of the pipeline (the method and its
+        ``post`` passes) and of the method alone; NaN with the reason in ``cost_note`` where they
+        cannot be had."""
+        from aobench.cost import pipeline_cost_columns, unavailable
 
         if method.backend != "gl":
-            return unavailable(f"{method.name!r} runs on Mitsuba, not GL: no shader fetches to count")
-        return cost_columns(method, frame, params)
+            none = unavailable(f"{method.name!r} runs on Mitsuba, not GL: no shader fetches to count")
+            return none, none
+        return pipeline_cost_columns(method, frame, params, post)
 
     def _variant(self) -> str:
         from aobench.runtime import select_mitsuba_variant

@@ -177,7 +177,7 @@ def _skipped_metrics(spec: ExperimentFile) -> tuple[str, ...]:
 def _channels(primary: MethodSettings, heightfield: bool) -> tuple[str, ...]:
     """The G-buffer channels the plan renders: the union of what its methods and post passes read,
     and what the height-field reference reads when it is traced, in the G-buffer's order."""
-    traced = ("view_depth", "view_normal") if heightfield else ()
+    traced = ("view_depth", "view_normal", "view_normal_geo") if heightfield else ()
     return tuple(
         c
         for c in CHANNELS
@@ -401,8 +401,9 @@ class _Jobs:
         setting: Setting,
     ) -> None:
         """One setting's run of the view under ``definition``, unless the same run is planned already."""
-        # a bare method's key has no post part, so adding post passes elsewhere changes nothing
-        method_part = (cls.name, self.source_hash(cls), code_hash("methods", "glsl"), setting.params)
+        # a bare method's key has no post part, so adding post passes elsewhere changes nothing; the
+        # run entry holds the counted cost columns too, so the counting code keys it
+        method_part = (cls.name, self.source_hash(cls), code_hash("methods", "glsl", "cost.py"), setting.params)
         common: tuple[Any, ...] = (definition.as_dict(), g.key, self.spec.timing.measured(), self.env)
         if cls.backend == "mitsuba":
             common += tuple(self.variant_part)
