@@ -406,6 +406,21 @@ def _region_bias(s: _Image, region: str) -> float:
     return _mean(s.region_error(region))
 
 
+@metric(
+    "rmse_flat",
+    float,
+    "the RMSE of the best flat image (the reference's mean) over the scored pixels: the baseline an estimate must "
+    "beat to say where the occlusion is",
+)
+def _rmse_flat(s: _Image) -> float:
+    # The best constant image's RMSE is the reference's standard deviation over the pixels. On a view that
+    # is nearly flat (an open floor) every light image scores a small RMSE, and a power remap A^p reaches an
+    # almost flat image as p -> 0 (rmse_calibrated): an error compares with this baseline, not with 0
+    # (docs/metrics.md, "Scoring against the right reference").
+    r = s.r.astype(np.float64)
+    return math.nan if r.size == 0 else math.sqrt(_mean((r - r.mean()) ** 2))
+
+
 # ---------------------------------------------------------------------------------------------------
 # native_metrics: against the reference of the method's own AO definition
 # ---------------------------------------------------------------------------------------------------

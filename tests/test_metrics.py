@@ -325,10 +325,28 @@ def test_bad_inputs_are_refused():
         compute_metrics(estimate, broken, stderr, mask)
 
 
+
+def test_the_flat_baseline_is_the_references_spread_over_the_scored_pixels():
+    """rmse_flat: the RMSE of the best constant image, the reference's mean, over the scored pixels.
+    Closed form: references 0.5 and 1.0 on equal halves of the scored pixels have mean 0.75 and
+    standard deviation 0.25, exactly in binary; the pixel whose estimate is NaN (reference 0) is left
+    out, as rmse leaves it out. The mean image itself scores rmse = rmse_flat, and any other constant
+    image more (constant 1: sqrt(0.25^2 + 0.25^2))."""
+    reference = np.array([[0.5, 1.0, 0.5, 1.0, 0.0]], np.float32)
+    stderr = np.zeros_like(reference)
+    mask = np.ones(reference.shape, bool)
+    estimate = np.array([[0.9, 0.1, 0.3, 0.7, np.nan]], np.float32)
+    assert compute_metrics(estimate, reference, stderr, mask)["rmse_flat"] == 0.25
+    mean_image = np.where(np.isnan(estimate), np.nan, 0.75).astype(np.float32)
+    assert compute_metrics(mean_image, reference, stderr, mask)["rmse"] == 0.25
+    white = np.where(np.isnan(estimate), np.nan, 1.0).astype(np.float32)
+    assert compute_metrics(white, reference, stderr, mask)["rmse"] == pytest.approx(math.sqrt(2 * 0.25**2), rel=1e-12)
+    assert math.isnan(compute_metrics(estimate, reference, stderr, np.zeros_like(mask))["rmse_flat"])
+
 # The score columns of results.parquet before the registry existed, in order: the registry must derive
 # exactly these (a results table is a contract: aobench/results/contract.py, SCHEMA_VERSION).
 _COLUMNS = (
-    "pixels nan_count out_of_range_count rmse mae bias mse mse_debiased noise_floor relmse psnr ssim flip "
+    "pixels nan_count out_of_range_count rmse mae bias mse mse_debiased noise_floor relmse psnr ssim flip rmse_flat "
     "edges_pixels edges_rmse edges_mae edges_bias far_pixels far_rmse far_mae far_bias "
     "border_pixels border_rmse border_mae border_bias "
     "rmse_native mae_native bias_native rmse_calibrated calibration_power "
@@ -344,11 +362,11 @@ def test_the_registry_declares_every_column_once_in_the_contracts_order():
 
     assert list(metrics.METRICS) == _COLUMNS
     assert metrics.score_columns() == tuple(_COLUMNS)
-    assert metrics.METRIC_COLUMNS == tuple(_COLUMNS[:25])
+    assert metrics.METRIC_COLUMNS == tuple(_COLUMNS[:26])
     assert metrics.NATIVE_COLUMNS == ("rmse_native", "mae_native", "bias_native")
     assert metrics.CALIBRATED_COLUMNS == ("rmse_calibrated", "calibration_power")
-    assert metrics.HEIGHTFIELD_COLUMNS == tuple(_COLUMNS[30:37])
-    assert metrics.SPLIT_COLUMNS == tuple(_COLUMNS[37:])
+    assert metrics.HEIGHTFIELD_COLUMNS == tuple(_COLUMNS[31:38])
+    assert metrics.SPLIT_COLUMNS == tuple(_COLUMNS[38:])
     assert metrics.INTEGER_COLUMNS == _COUNTS
     dtypes = column_dtypes()
     assert [c for c in dtypes if c in metrics.METRICS] == _COLUMNS
@@ -356,7 +374,7 @@ def test_the_registry_declares_every_column_once_in_the_contracts_order():
         assert dtypes[name] == ("Int64" if name in _COUNTS else "float64"), name
     # a run that chose some metrics keeps their registry order, then every other family's columns
     chosen = metrics.score_columns(("flip", "rmse", "far_pixels"))
-    assert chosen == ("rmse", "flip", "far_pixels", *_COLUMNS[25:])
+    assert chosen == ("rmse", "flip", "far_pixels", *_COLUMNS[26:])
 
 
 def test_every_metric_declares_its_dtype_meaning_family_and_region():

@@ -26,10 +26,10 @@ from aobench.report import write_report
 from aobench.report.cli import main
 from aobench.report.images import zoom_window
 from aobench.results.folder import write_manifest, write_results
+from tests.synthetic_runs import PT_RENDERER, setting_row, view_id, write_reference
 
 METRICS = ("rmse", "mae", "bias", "noise_floor")
 FAST_RENDERER = "llvmpipe (LLVM 19.1.7, 256 bits)"
-PT_RENDERER = "mitsuba llvm_ad_rgb"
 SIZE = 8
 
 # (method, params, time ms, rmse, interval half-width as a fraction, image offset from the reference)
@@ -60,61 +60,20 @@ BUDGETS = [1, 4, 16]
 
 
 def _view_id(scene: str) -> str:
-    return f"{scene}__main__{SIZE}x{SIZE}"
+    return view_id(scene, SIZE)
 
 
 def _write_run(folder: Path, *, report: dict | None = None) -> Path:
     rows = []
     for scene, entries in (("alpha", ALPHA), ("beta", BETA)):
-        view = _view_id(scene)
-        images = folder / "images" / view
-        images.mkdir(parents=True, exist_ok=True)
-        reference = np.full((SIZE, SIZE), 0.5, np.float32)
-        np.savez(
-            images / "reference.npz",
-            accessibility=reference,
-            stderr=np.full((SIZE, SIZE), 0.01, np.float32),
-            spp=np.full((SIZE, SIZE), 64, np.int32),
-            mask=np.ones((SIZE, SIZE), bool),
-        )
+        reference = write_reference(folder, _view_id(scene), SIZE, 0.01)
         for i, (method, params, t, e, width, offset) in enumerate(entries):
-            image = f"images/{view}/{method}-{i}.npz"
-            np.savez(folder / image, accessibility=(reference + offset).astype(np.float64))
             rows.append(
-                {
-                    "scene": scene,
-                    "camera": "main",
-                    "view": view,
-                    "width": SIZE,
-                    "height": SIZE,
-                    "method": method,
-                    "base_method": method,
-                    "params": json.dumps(params, sort_keys=True),
-                    "seed": params.get("seed"),
-                    "ao_radius": 1.0,
-                    "ao_falloff": "linear",
-                    "ao_weighting": "uniform",
-                    "time_ms_median": t,
-                    "time_ms_ci_low": t * (1 - width),
-                    "time_ms_ci_high": t * (1 + width),
-                    "time_ms_iqr": 0.1 * t,
-                    "times_ms": [t] * 5,
-                    "repeats": 5,
-                    "calibration_ms": 4.0,
-                    "load_avg": 3.5,
-                    "rmse": e,
-                    "mae": e / 2,
-                    "bias": -e / 4,
-                    "noise_floor": 0.01,
-                    "renderer": PT_RENDERER if method == "pathtraced" else FAST_RENDERER,
-                    "clock": "wall" if method == "pathtraced" else "wall_finish",
-                    "status": "ok",
-                    "cache_hit": False,
-                    "task_key": f"{scene}-{i}",
-                    "image": image,
-                    **{f"param_{k}": v for k, v in params.items() if k != "seed"},
-                }
-            )
+                setting_row(
+                    folder, scene, SIZE, i, method, params, t, width, e,
+                    image=reference + offset, gl_renderer=FAST_RENDERER, load_avg=3.5, noise_floor=0.01,
+                )
+            )  # fmt: skip
     spec = {
         "name": "synthetic",
         "ao": {"radius": 1.0, "falloff": "linear", "weighting": "uniform"},

@@ -16,15 +16,14 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from aobench.report import write_report
 from aobench.results.folder import write_manifest, write_results
+from tests.synthetic_runs import setting_row, view_id, write_reference
 
 METRICS = ("rmse", "mae", "bias", "mse", "mse_debiased", "noise_floor")
 GL_RENDERER = "llvmpipe (LLVM 19.1.7, 256 bits)"
-PT_RENDERER = "mitsuba llvm_ad_rgb"
 SIZE = 8
 VIEWS = ("alpha", "beta", "gamma", "delta")
 
@@ -71,62 +70,22 @@ def _rows_of(view: str) -> list[tuple]:
     return rows
 
 
-def _write_run(folder: Path, rows_of=_rows_of, noise_floor: float = 0.0001, corrected: bool = False) -> Path:
+def _write_run(
+    folder: Path, rows_of=_rows_of, noise_floor: float = 0.0001, corrected: bool = False, metrics=METRICS
+) -> Path:
     rows = []
     for scene in VIEWS:
-        view = f"{scene}__main__{SIZE}x{SIZE}"
-        images = folder / "images" / view
-        images.mkdir(parents=True, exist_ok=True)
-        reference = np.full((SIZE, SIZE), 0.5, np.float32)
-        np.savez(
-            images / "reference.npz",
-            accessibility=reference,
-            stderr=np.full((SIZE, SIZE), noise_floor, np.float32),
-            spp=np.full((SIZE, SIZE), 64, np.int32),
-            mask=np.ones((SIZE, SIZE), bool),
-        )
+        reference = write_reference(folder, view_id(scene, SIZE), SIZE, noise_floor)
         for i, (method, params, t, width, e, extra) in enumerate(rows_of(scene)):
-            image = f"images/{view}/{method}-{i}.npz"
-            np.savez(folder / image, accessibility=(reference + e).astype(np.float64))
+            corrected_time = {"time_ms_corrected": 0.5 * t} if corrected else {}
             rows.append(
-                {
-                    "scene": scene,
-                    "camera": "main",
-                    "view": view,
-                    "width": SIZE,
-                    "height": SIZE,
-                    "method": method,
-                    "base_method": method,
-                    "params": json.dumps(params, sort_keys=True),
-                    "seed": params.get("seed"),
-                    "ao_radius": 1.0,
-                    "ao_falloff": "linear",
-                    "ao_weighting": "uniform",
-                    "time_ms_median": t,
-                    "time_ms_ci_low": t * (1 - width),
-                    "time_ms_ci_high": t * (1 + width),
-                    "time_ms_iqr": 0.1 * t,
-                    "times_ms": [t] * 5,
-                    "repeats": 5,
-                    "calibration_ms": 4.0,
-                    "load_avg": 0.5,
-                    **({"time_ms_corrected": 0.5 * t} if corrected else {}),
-                    "rmse": e,
-                    "mae": e / 2,
-                    "bias": -e / 4,
-                    "mse": e * e,
-                    "mse_debiased": e * e - noise_floor**2,
-                    "noise_floor": noise_floor,
-                    **extra,
-                    "renderer": PT_RENDERER if method == "pathtraced" else GL_RENDERER,
-                    "clock": "wall" if method == "pathtraced" else "wall_finish",
-                    "status": "ok",
-                    "cache_hit": False,
-                    "task_key": f"{scene}-{i}",
-                    "image": image,
-                    **{f"param_{k}": v for k, v in params.items() if k != "seed"},
-                }
-            )
+                setting_row(
+                    folder, scene, SIZE, i, method, params, t, width, e,
+                    image=reference + e, gl_renderer=GL_RENDERER, load_avg=0.5,
+                    mse=e * e, mse_debiased=e * e - noise_floor**2, noise_floor=noise_floor,
+                    **corrected_time, **extra,
+                )
+            )  # fmt: skip
     write_manifest(
         folder,
         {
@@ -140,7 +99,7 @@ def _write_run(folder: Path, rows_of=_rows_of, noise_floor: float = 0.0001, corr
                 "methods": [],
                 "report": {"budgets_ms": BUDGETS},
             },
-            "metrics": list(METRICS),
+            "metrics": list(metrics),
             "machine": {"cpu": "Test CPU", "cores": 2},
             "renderer": GL_RENDERER,
             "views": [
@@ -152,7 +111,7 @@ def _write_run(folder: Path, rows_of=_rows_of, noise_floor: float = 0.0001, corr
             },
         },
     )
-    write_results(folder, rows, METRICS)
+    write_results(folder, rows, metrics)
     return folder
 
 
@@ -229,6 +188,41 @@ def test_the_reference_noise_decides_debiasing(tmp_path):
     assert cpu["pathtraced"]["figure"] == "rmse" and float(cpu["pathtraced"]["geomean_4ms"]) == pytest.approx(0.04)
     assert "rmse, debiased: sqrt(max(mse_debiased, 0)), on the 4 of 4 views" in (run_dir / "report.md").read_text()
 
+
+
+# a flat image (the reference's mean) scores twice exact's error on every view: the baseline row
+FLAT = {v: 2.0 * e for v, e in EXACT.items()}
+
+
+def _rows_with_flat(view: str) -> list[tuple]:
+    return [(m, p, t, w, e, {**extra, "rmse_flat": FLAT[view]}) for m, p, t, w, e, extra in _rows_of(view)]
+
+
+def test_a_flat_image_stands_beside_the_methods_as_a_baseline(tmp_path):
+    """Every row's rmse_flat is the view's flat-image baseline (the rows are written with 2 x exact's
+    error): each leaderboard gets a 'flat image' row, not ranked, at the geometric mean of the views'
+    baselines (2 x exact's geometric mean) in every budget, and each view's equal-time table the view's
+    own; obscure's calibrated figure (0.5 x exact) lies below it. Without the column (the module's run
+    folder, an older one) there is no such row."""
+    run_dir = _write_run(tmp_path / "run", rows_of=_rows_with_flat, metrics=(*METRICS, "rmse_flat"))
+    write_report(run_dir)
+    expected = _geomean(FLAT.values())
+    for name in ("leaderboard", "leaderboard_rmse", "leaderboard_cpu"):
+        flat = _table(run_dir, name)["flat image"]
+        assert flat["figure"] == "rmse_flat" and flat["rank_4ms"] == flat["rank_16ms"] == ""
+        assert float(flat["geomean_4ms"]) == float(flat["geomean_16ms"]) == pytest.approx(expected, rel=1e-12)
+        assert flat["views"] == "4"
+    board = _table(run_dir, "leaderboard")
+    assert float(board["obscure"]["geomean_4ms"]) < float(board["flat image"]["geomean_4ms"])
+    assert board["obscure"]["rank_4ms"] == "1"  # the baseline takes no rank
+    alpha = _table(run_dir, f"equal_time__alpha__main__{SIZE}x{SIZE}")["flat image"]
+    assert float(alpha["error_4ms"]) == float(alpha["error_16ms"]) == pytest.approx(FLAT["alpha"])
+    md = (run_dir / "report.md").read_text()
+    assert "| flat image | rmse_flat (baseline) |" in md and "'flat image': a baseline, not ranked" in md
+    without = _write_run(tmp_path / "older")
+    write_report(without)
+    assert "flat image" not in _table(without, "leaderboard")
+    assert "flat image" not in (without / "report.md").read_text()
 
 # ---------------------------------------------------------------- time budgets through timing noise
 

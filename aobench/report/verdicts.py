@@ -73,6 +73,18 @@ CPU_BACKENDS = ("mitsuba",)
 MIXED = "This leaderboard mixes figures"
 UNCERTAIN = "uncertain"
 
+# The baseline row of the leaderboards and the equal-time tables: a flat image, the reference's mean
+# (aobench/metrics.py, rmse_flat; docs/reports.md, "Each method on its own terms").
+FLAT_IMAGE = "flat image"
+RMSE_FLAT = "rmse_flat"
+FLAT_TEXT = (
+    f"'{FLAT_IMAGE}': a baseline, not ranked: {RMSE_FLAT}, the RMSE of a flat image (the reference's mean) over the "
+    "scored pixels, the reference's standard deviation there (the median over the view's rows; over views, their "
+    "geometric mean). An error near it says little about where the occlusion is: on a nearly flat view any light "
+    "image scores low, and a power remap flattens an image as p tends to 0. It compares with rmse and "
+    "rmse_calibrated (the same reference), not with rmse_native."
+)
+
 
 # ---------------------------------------------------------------------------------------------------
 # What each method estimates
@@ -332,6 +344,7 @@ def _leaderboard_table(
     raw: bool,
     caption: str,
     unit: str = "ms",
+    baseline: list[float] | None = None,
 ) -> Table:
     """``unit``: the budgets' unit, a cost axis's (bu.CostAxis.unit: "ms", "fetches/px" with keys
     ending in "fpx", "instr." with keys ending in "ins")."""
@@ -388,7 +401,42 @@ def _leaderboard_table(
                 picks = s.picks.get(b, [])
                 raw_row[f"rmse_{key}"] = bu.geometric_mean([p.mean(RMSE) for p in picks]) if picks else math.nan
         t.add(raw_row, shown)
+    if _add_flat_row(t, baseline or [], budgets, u, n, raw=raw):
+        t.caption += " " + FLAT_TEXT
     return t
+
+
+def flat_baseline(rows) -> float:
+    """A view's flat-image baseline: the median over its rows of ``rmse_flat`` (every row's is the
+    reference's standard deviation over its scored pixels, which differ only where an estimate is not
+    finite); NaN without one (an older run folder, or an experiment whose ``metrics:`` leaves it out)."""
+    if rows is None or RMSE_FLAT not in rows:
+        return math.nan
+    values = rows[RMSE_FLAT].to_numpy(float)
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else math.nan
+
+
+def _add_flat_row(t: Table, values: list[float], budgets, u: str, n: int, *, raw: bool) -> bool:
+    """The flat-image baseline row of a leaderboard (the geometric mean of the views' baselines, the
+    same at every budget: it costs nothing); False, and no row, without a baseline on any view."""
+    found = [v for v in values if math.isfinite(v)]
+    if not found:
+        return False
+    geo = bu.geometric_mean(found)
+    raw_row: dict = {"method": FLAT_IMAGE, "figure": RMSE_FLAT, "views": len(found)}
+    shown: dict = {"figure": f"{RMSE_FLAT} (baseline)", "views": f"{len(found)} of {n}", "hypervolume": "-"}
+    for b in budgets:
+        key = f"{b:g}{u}"
+        raw_row[f"geomean_{key}"] = geo
+        raw_row[f"views_{key}"] = len(found)
+        shown[f"geomean_{key}"] = format_value(geo) + (f" ({len(found)}/{n})" if len(found) < n else "")
+        shown[f"rank_{key}"] = ""
+        if raw:
+            raw_row[f"rmse_{key}"] = geo  # its raw rmse is the figure: not shown twice
+            shown[f"rmse_{key}"] = ""
+    t.add(raw_row, shown)
+    return True
 
 
 def _caption(metric_text: str, budgets_note: str, axis: bu.CostAxis = bu.TIME_AXIS) -> str:
@@ -438,6 +486,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
         return []
     budgets = bu.budgets_ms(run.spec)
     verdicts = {a.view.key: view_verdict(run, a) for a in usable}
+    flats = {a.view.key: flat_baseline(a.rows) for a in usable}
     kinds = next(iter(verdicts.values())).kinds
     axis = chosen_axis(run)
     on_fetches = axis.counted  # a counted cost in place of the time (docs/reports.md, "Cost axes")
@@ -528,6 +577,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
                     raw=own_terms,
                     caption=_caption("figure (column 'figure')", note, axis),
                     unit=unit,
+                    baseline=[flats[v] for v in gl_own],
                 )
             )
         )
@@ -546,6 +596,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
                         raw=False,
                         caption=_caption(f"raw {metric}", "", axis),
                         unit=unit,
+                        baseline=[flats[v] for v in gl_raw],
                     )
                 )
             )
@@ -567,6 +618,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
                     caption=_caption("figure", "")
                     + " Ranked among the CPU methods only; their figure is never debiased (they draw from the "
                     "reference's own sampler).",
+                    baseline=[flats[v] for v in cpu_own],
                 )
             )
         )
@@ -863,6 +915,15 @@ def equal_time_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
             picked += [s for s in (best, doubt) if s is not None]
         shown["figure"] = figure_label(figure, _powers(picked))
         t.add(raw, shown)
+    flat = flat_baseline(a.rows)
+    if math.isfinite(flat):
+        row: dict = {"method": FLAT_IMAGE, "group": "-", "figure": RMSE_FLAT}
+        text: dict = {"figure": f"{RMSE_FLAT} (baseline)", "hypervolume": "-"}
+        for b in budgets:
+            row[f"error_{b:g}{u}"] = row[f"rmse_{b:g}{u}"] = flat
+            text[f"rmse_{b:g}{u}"] = ""  # its raw rmse is the figure: not shown twice
+        t.add(row, text)
+        t.caption += " " + FLAT_TEXT
     return t
 
 
