@@ -189,7 +189,6 @@ def test_the_reference_noise_decides_debiasing(tmp_path):
     assert "rmse, debiased: sqrt(max(mse_debiased, 0)), on the 4 of 4 views" in (run_dir / "report.md").read_text()
 
 
-
 # a flat image (the reference's mean) scores twice exact's error on every view: the baseline row
 FLAT = {v: 2.0 * e for v, e in EXACT.items()}
 
@@ -219,10 +218,16 @@ def test_a_flat_image_stands_beside_the_methods_as_a_baseline(tmp_path):
     assert float(alpha["error_4ms"]) == float(alpha["error_16ms"]) == pytest.approx(FLAT["alpha"])
     md = (run_dir / "report.md").read_text()
     assert "| flat image | rmse_flat (baseline) |" in md and "'flat image': a baseline, not ranked" in md
+    # the time-error figure draws it as a dashed line, named in its legend and its caption
+    figure = run_dir / "report" / "figures" / f"time_error__alpha__main__{SIZE}x{SIZE}.svg"
+    assert "flat image (the reference's mean)" in figure.read_text()
+    assert "dashed grey: a flat image's rmse" in md
     without = _write_run(tmp_path / "older")
     write_report(without)
     assert "flat image" not in _table(without, "leaderboard")
     assert "flat image" not in (without / "report.md").read_text()
+    assert "flat image" not in (without / "report" / "figures" / figure.name).read_text()
+
 
 # ---------------------------------------------------------------- time budgets through timing noise
 

@@ -43,6 +43,7 @@ def time_error_figure(
     by_method=None,
     width: float | None = None,
     axis=None,
+    flat: float | None = None,
 ) -> chart.Figure:
     """Time (or a counted cost, ``axis``) against error on log-log axes: every scored run as a faint dot, each setting (seeds
     averaged) as its method's marker with its 95% time interval as a horizontal error bar, and each
@@ -57,7 +58,8 @@ def time_error_figure(
     (docs/reports.md, "Figures"). ``width``: in pixels (default 8.6 in at DPI). ``axis``: a counted
     cost (aobench/report/budgets.py CostAxis: fetches per pixel, static instructions) on x in place of
     the time, each row at its count and each setting at the seeds' mean, no interval (a count has none),
-    the legend without the timing."""
+    the legend without the timing. ``flat``: the view's flat-image baseline (rmse_flat, the RMSE of the
+    reference's mean image), a dashed line (RMSE only: the baseline of the equal-cost tables)."""
     from aobench.report import budgets as bu
 
     del machine  # the caller's caption names the machine and its load
@@ -107,6 +109,8 @@ def time_error_figure(
             ax.scatter(x, y, colour, marker, 4.0, face=colour if r == 0 else "white", label=label)
     if noise_floor is not None and math.isfinite(noise_floor) and noise_floor > 0 and metric == "rmse":
         ax.hline(noise_floor, "#4d4d4d", dash="1.5 3", label="reference noise floor (RMS stderr)")
+    if flat is not None and math.isfinite(flat) and flat > 0 and metric == "rmse":
+        ax.hline(flat, "#8c8c8c", dash="6 4", label="flat image (the reference's mean)")
     # the axis labels in full down to LABEL_PX (a half of the page's column, time beside a count), the
     # legend below the axes under NARROW_PX
     if counted:

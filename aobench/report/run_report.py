@@ -72,6 +72,8 @@ REGIONS = (("edges", "depth edges"), ("far", "far"), ("border", "screen border")
 # Shown only where a row of the view has them: FLIP on request, the native and calibrated errors for the
 # methods they apply to (docs/metrics.md, "Metrics").
 OPTIONAL_METRICS = ("flip", "rmse_native", "rmse_calibrated", "calibration_power")
+# the time and count figures' baseline line, where the rows have rmse_flat (verdicts.flat_baseline)
+FLAT_CAPTION = "; dashed grey: a flat image's rmse (the reference's mean), the baseline row of the tables"
 
 
 def write_report(
@@ -465,20 +467,24 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
     if len(scored):
         title = f"{scene} / {camera}: time against {metric}"
 
-        def draw_time_error(view_rows=view_rows, title=title, a=a):
+        flat = verdicts.flat_baseline(a.rows) if metric == "rmse" else math.nan
+
+        def draw_time_error(view_rows=view_rows, title=title, a=a, flat=flat):
             return time_error_figure(
-                view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method, width=half
+                view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method, width=half, flat=flat
             )
 
-        def paper_time_error(width, view_rows=view_rows, a=a):
-            return time_error_figure(view_rows, metric, "", machine, a.noise_floor, by_method=a.by_method, width=width)
+        def paper_time_error(width, view_rows=view_rows, a=a, flat=flat):
+            return time_error_figure(
+                view_rows, metric, "", machine, a.noise_floor, by_method=a.by_method, width=width, flat=flat
+            )
 
         caption = (
             f"Every scored run of {scene}/{camera} (faint dots) and each setting, seeds averaged (markers, one shape "
             f"per method), on log-log axes: median time against {metric}, horizontal bars the 95% interval of the "
             "time; lines: each method's Pareto front over its settings (no other setting of it is both faster and "
-            f"better); dotted: the reference's noise floor. {machine_caption(run)} Renderer and clock per method in "
-            "the legend."
+            f"better); dotted: the reference's noise floor{FLAT_CAPTION if math.isfinite(flat) else ''}. "
+            f"{machine_caption(run)} Renderer and clock per method in the legend."
         )
         heading = f"Time and {counted_axis.words} against error" if beside else "Time against error"
         blocks += [doc.Heading(3, heading)]
@@ -587,6 +593,7 @@ def _count_error_figure(run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.
     view, view_rows, metric = a.view, a.rows, a.metric
     scene, camera, name = view.scene, view.camera, slug(view.key)
     title = f"{scene} / {camera}: {axis.words} against {metric}"
+    flat = verdicts.flat_baseline(view_rows) if metric == "rmse" else math.nan
     static = (
         " A static count of the compiled fragment shaders (a loop counts once), not the instructions a pixel executes."
         if axis.name == "instructions"
@@ -596,17 +603,19 @@ def _count_error_figure(run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.
     caption = (
         f"The same runs as the time figure: each run with a count (faint dots) and each setting, seeds averaged "
         f"(markers, one shape per method), on log-log axes: {axis.words} (the seeds' mean of {axis.column}) against "
-        f"{metric}; lines: each method's Pareto front on this axis; dotted: the reference's noise floor.{static} "
-        "Mitsuba methods have no count."
+        f"{metric}; lines: each method's Pareto front on this axis; dotted: the reference's noise floor"
+        f"{FLAT_CAPTION if math.isfinite(flat) else ''}.{static} Mitsuba methods have no count."
     )
 
     def draw(view_rows=view_rows, title=title, a=a):
         return time_error_figure(
-            view_rows, metric, title, "", a.noise_floor, by_method=a.by_method, width=width, axis=axis
+            view_rows, metric, title, "", a.noise_floor, by_method=a.by_method, width=width, axis=axis, flat=flat
         )
 
     def paper(w, view_rows=view_rows, a=a):
-        return time_error_figure(view_rows, metric, "", "", a.noise_floor, by_method=a.by_method, width=w, axis=axis)
+        return time_error_figure(
+            view_rows, metric, "", "", a.noise_floor, by_method=a.by_method, width=w, axis=axis, flat=flat
+        )
 
     return files.later(
         draw, f"{axis.name}_error__{name}", caption, f"{axis.words} against {metric}, {scene}/{camera}", paper=paper
