@@ -155,3 +155,18 @@ def test_a_narrow_colour_bar_labels_its_ends_only_and_is_marked():
     assert [g.get("data-box") for g in bars] == ["10 10 300 14", "10 100 80 14"]
     assert [t.text for t in bars[0].iter("{http://www.w3.org/2000/svg}text")] == ["-0.401", "0", "0.401"]
     assert [t.text for t in bars[1].iter("{http://www.w3.org/2000/svg}text")] == ["-0.401", "0.401"]
+
+
+def test_an_axis_covers_the_values_it_is_told_to_include():
+    """Axes.y_include: a shared error scale (a time figure and a count figure side by side) reaches
+    values the panel's own data do not: 0.01 to 0.5 around data at 0.1 and 0.2 on a log axis."""
+    own, shared = chart.Axes(0, 0, 200, 100), chart.Axes(0, 0, 200, 100)
+    for ax in (own, shared):
+        ax.set_xscale(True)
+        ax.set_yscale(True)
+        ax.scatter([1.0, 2.0], [0.1, 0.2], "#000000", "o", 3.0)
+    shared.y_include = (0.01, 0.5)
+    own._fit()
+    shared._fit()
+    assert own.y.lo > 0.01 and own.y.hi < 0.5
+    assert shared.y.lo <= 0.01 and shared.y.hi >= 0.5

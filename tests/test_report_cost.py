@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +129,14 @@ def test_the_default_report_sets_time_and_fetches_side_by_side(run_dir, tmp_path
     # the per-view figures: time, and fetches per pixel beside it
     assert f"time_error__{view}.svg" in md and f"fetches_error__{view}.svg" in md
     assert "Time and fetches per pixel against error" in md
+    # side by side on one error scale: the same y ticks at the same heights (the fetch figure leaves out
+    # the path tracer's rows, which reach lower errors)
+    figures = out / "report" / "figures"
+    y_ticks = [
+        re.findall(r'<text x="[0-9.]+" y="([0-9.]+)" text-anchor="end">([^<]+)</text>', (figures / f).read_text())
+        for f in (f"time_error__{view}.svg", f"fetches_error__{view}.svg")
+    ]
+    assert y_ticks[0] and y_ticks[0] == y_ticks[1]
     # the equal-time table shown, the equal-fetches one folded under it
     assert md.index(f"equal_time__{view}.csv") < md.index(f"equal_fetches__{view}.csv")
     assert "Equal fetches per pixel (fetches/px): the same methods within fetches/px budgets" in md

@@ -220,6 +220,7 @@ class Axes:
         self.rotate_xticks = False
         self.legend_entries: list[LegendEntry] = []
         self.thinned = 0  # notes left out by svg() where they had no free place
+        self.y_include: tuple[float, ...] = ()  # values the y scale covers beside the data (a shared range)
 
     def set_xscale(self, log: bool, base: float = 10) -> None:
         self.x.log, self.x.base = log, base
@@ -284,6 +285,7 @@ class Axes:
                 xs += [x - kw["width"] / 2, x + kw["width"] / 2]
             xs.append(x)
             ys.append(y)
+        ys += [np.asarray(self.y_include, dtype=np.float64)] if self.y_include else []
         bars = any(kind == "bars" for kind, *_ in self.items)  # their scale reaches down to 0
         self.x.fit(np.concatenate([np.ravel(a) for a in xs]) if xs else np.array([]))
         self.y.fit(np.concatenate([np.ravel(a) for a in ys]) if ys else np.array([]), include=(0.0,) if bars else ())

@@ -44,6 +44,7 @@ def time_error_figure(
     width: float | None = None,
     axis=None,
     flat: float | None = None,
+    y_span: tuple[float, float] | None = None,
 ) -> chart.Figure:
     """Time (or a counted cost, ``axis``) against error on log-log axes: every scored run as a faint dot, each setting (seeds
     averaged) as its method's marker with its 95% time interval as a horizontal error bar, and each
@@ -59,7 +60,9 @@ def time_error_figure(
     cost (aobench/report/budgets.py CostAxis: fetches per pixel, static instructions) on x in place of
     the time, each row at its count and each setting at the seeds' mean, no interval (a count has none),
     the legend without the timing. ``flat``: the view's flat-image baseline (rmse_flat, the RMSE of the
-    reference's mean image), a dashed line (RMSE only: the baseline of the equal-cost tables)."""
+    reference's mean image), a dashed line (RMSE only: the baseline of the equal-cost tables). ``y_span``:
+    errors the y axis covers besides the figure's own (a time figure and a count figure set side by side
+    share one error scale, though the count figure leaves out the rows without a count)."""
     from aobench.report import budgets as bu
 
     del machine  # the caller's caption names the machine and its load
@@ -72,6 +75,8 @@ def time_error_figure(
     ax = chart.Axes(0, 0, 0, 0)
     ax.set_xscale(True)
     ax.set_yscale(True)
+    if y_span is not None:
+        ax.y_include = tuple(v for v in y_span if math.isfinite(v) and v > 0)
     methods = [m for _, rows in runs for m in rows["method"]]
     colours, markers = method_colours(methods), method_markers(methods)
     for r, (run_label, rows) in enumerate(runs):

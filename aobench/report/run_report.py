@@ -468,11 +468,14 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
         title = f"{scene} / {camera}: time against {metric}"
 
         flat = verdicts.flat_baseline(a.rows) if metric == "rmse" else math.nan
+        # side by side, the time and the count figure share one error scale: what the time figure draws
+        span = _error_span(scored, metric, a.noise_floor, flat) if beside else None
 
-        def draw_time_error(view_rows=view_rows, title=title, a=a, flat=flat):
+        def draw_time_error(view_rows=view_rows, title=title, a=a, flat=flat, span=span):
             return time_error_figure(
-                view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method, width=half, flat=flat
-            )
+                view_rows, metric, title, machine, a.noise_floor, by_method=a.by_method, width=half, flat=flat,
+                y_span=span,
+            )  # fmt: skip
 
         def paper_time_error(width, view_rows=view_rows, a=a, flat=flat):
             return time_error_figure(
@@ -495,7 +498,7 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
             paper=paper_time_error,
         )  # fmt: skip
         if beside:
-            count_block = _count_error_figure(run, files, a, counted_axis, half)
+            count_block = _count_error_figure(run, files, a, counted_axis, half, span)
             blocks.append(doc.Row([count_block, time_block] if axis.counted else [time_block, count_block]))
         else:
             blocks.append(time_block)
@@ -588,8 +591,21 @@ def equal_cost_blocks(run: RunFolder, files: Files, a: ViewAnalysis) -> list:
     return blocks
 
 
-def _count_error_figure(run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.CostAxis, width: float | None):
-    """A view's counted cost (fetches per pixel, static instructions) against error, beside its time figure."""
+def _error_span(scored, metric: str, noise_floor: float | None, flat: float) -> tuple[float, float]:
+    """The least and largest error a view's time figure draws: its rows' ``metric``, the noise floor
+    (RMSE only) and the flat image's line; NaN where there is none."""
+    values = scored[metric].to_numpy(float) if metric in scored else np.array([])
+    extra = [flat] + ([noise_floor] if metric == "rmse" and noise_floor is not None else [])
+    values = np.concatenate([values, np.asarray(extra, float)])
+    values = values[np.isfinite(values) & (values > 0)]
+    return (float(values.min()), float(values.max())) if values.size else (math.nan, math.nan)
+
+
+def _count_error_figure(
+    run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.CostAxis, width: float | None, span=None
+):
+    """A view's counted cost (fetches per pixel, static instructions) against error, beside its time
+    figure, on the same error scale (``span``: :func:`_error_span` of the time figure)."""
     view, view_rows, metric = a.view, a.rows, a.metric
     scene, camera, name = view.scene, view.camera, slug(view.key)
     title = f"{scene} / {camera}: {axis.words} against {metric}"
@@ -609,8 +625,9 @@ def _count_error_figure(run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.
 
     def draw(view_rows=view_rows, title=title, a=a):
         return time_error_figure(
-            view_rows, metric, title, "", a.noise_floor, by_method=a.by_method, width=width, axis=axis, flat=flat
-        )
+            view_rows, metric, title, "", a.noise_floor, by_method=a.by_method, width=width, axis=axis, flat=flat,
+            y_span=span,
+        )  # fmt: skip
 
     def paper(w, view_rows=view_rows, a=a):
         return time_error_figure(
