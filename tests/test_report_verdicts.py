@@ -325,7 +325,10 @@ def test_a_load_corrected_time_is_shown_beside_the_raw_one(tmp_path):
     assert float(summary["exact"]["time_ms_corrected"]) == pytest.approx(
         0.5 * float(summary["exact"]["time_ms_median"])
     )
-    assert "load-corrected (ms)" in (run_dir / "report.md").read_text()
+    md = (run_dir / "report.md").read_text()
+    assert "load-corrected (ms)" in md  # the summary's column
+    # the equal-error table: the load-corrected time in brackets in the time's cell (exact: 2 ms, half of it)
+    assert "| <= 0.04 ms (corr.) | raw rmse |" in md and "| exact | GL | rmse | 2 (1) | 0.01 |" in md
 
 
 def test_a_run_folder_without_the_record_or_the_new_columns_still_renders(verdicts, tmp_path):

@@ -961,14 +961,17 @@ def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
     cname = counted_axis.name
     columns = [Column("method", "method"), Column("group", "group"), Column("figure", "figure")]
     for i, (e, _source) in enumerate(targets):
-        time_cols = [Column(f"time_{i}", f"<= {e:.3g} (ms)" if not count_first else "fastest (ms)", True)]
+        # with a load-corrected time, it stands in the time's cell, in brackets (its own CSV column): one
+        # column fewer a target keeps the table of four targets, time and count within the text column
+        unit = "ms (corr.)" if corrected else "ms"
+        time_cols = [Column(f"time_{i}", f"<= {e:.3g} {unit}" if not count_first else f"fastest {unit}", True)]
         if corrected:
             time_cols.append(Column(f"time_corrected_{i}", "load-corrected (ms)", True))
         count_cols = (
             [
                 Column(
                     f"{cname}_{i}",
-                    f"<= {e:.3g} ({counted_axis.unit})" if count_first else f"fewest {counted_axis.unit}",
+                    f"<= {e:.3g} {counted_axis.unit}" if count_first else f"fewest {counted_axis.unit}",
                     True,
                 )
             ]
@@ -1008,7 +1011,7 @@ def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
             + "; ".join(f"{e:.4g} ({source})" for e, source in targets)
             + ". Raw rmse: the fastest setting's RMSE against the experiment's reference."
             + (
-                ' Load-corrected: the time scaled by the quiet calibration over the row\'s own (docs/timing.md, "Load-corrected time").'
+                ' In brackets, the load-corrected time: the time scaled by the quiet calibration over the row\'s own (docs/timing.md, "Load-corrected time").'
                 if corrected
                 else ""
             )
@@ -1019,7 +1022,9 @@ def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
             )
         ),
     )
-    t.hidden = {f"{k}_{i}" for i in range(len(targets)) for k in ("setting", "time_high", f"{cname}_setting")}
+    t.hidden = {
+        f"{k}_{i}" for i in range(len(targets)) for k in ("setting", "time_high", f"{cname}_setting", "time_corrected")
+    }
     if not _uses_other_figures(verdict):
         t.hidden |= {f"rmse_{i}" for i in range(len(targets))}
     for method in _ordered(verdict, list(verdict.by_method)):
@@ -1042,5 +1047,11 @@ def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
                 raw[f"{cname}_setting_{i}"] = an.labelled_setting(cheapest, swept) if cheapest else None
             if fastest is not None:
                 picked.append(fastest)
-        t.add(raw, {"figure": figure_label(figure, _powers(picked))})
+        shown = {"figure": figure_label(figure, _powers(picked))}
+        if corrected:
+            for i in range(len(targets)):
+                time, fixed = raw[f"time_{i}"], raw[f"time_corrected_{i}"]
+                if math.isfinite(time) and math.isfinite(fixed):
+                    shown[f"time_{i}"] = f"{format_value(time)} ({format_value(fixed)})"
+        t.add(raw, shown)
     return t
