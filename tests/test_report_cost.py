@@ -93,7 +93,7 @@ def run_dir(tmp_path_factory):
             {"name": "hbao", "params": {"directions": [2, 8], "steps": [2, 8], "jitter": "none"}, "zip": [["directions", "steps"]]},
             {"name": "hbao", "params": {"directions": 2, "steps": 2, "jitter": "none"}, "post": [{"name": "bilateral", "params": {"radius": 2}}]},
             {"name": "ssao", "params": {"samples": [4, 16]}},
-            {"name": "pathtraced", "params": {"spp": [1, 4]}},
+            {"name": "pathtraced", "params": {"spp": [1, 4, 16, 64]}},  # four targets: the default run's width
         ],
         "timing": {"warmup": 1, "repeats": 2, "max_repeats": 2, "time_limit_s": 120},
         "output": str(tmp / "out"),
@@ -109,6 +109,26 @@ def _report(run_dir, out, *extra):
 
 def _csv(out, stem):
     return pd.read_csv(out / "report" / "tables" / f"{stem}.csv")
+
+
+@pytest.mark.parametrize("cost", ["time", "fetches", "instructions"])
+def test_every_table_fits_the_text_column_on_every_cost_axis(run_dir, tmp_path, cost):
+    """In a real Chromium at the 1280-px window (docs/reports.md, "Layout"): no table is wider than the
+    box that holds it, with four error targets, the load-corrected time and a count in the equal-error
+    table (the default run's six were 1296 to 1367 px in a 1168-px column before its time and
+    load-corrected time shared a cell)."""
+    from tests.browser import check_page
+
+    out = tmp_path / cost
+    _report(run_dir, out, "--cost", cost)
+    page = check_page(out / "report.html", tmp_path / f"{cost}.png")
+    assert page.scroll_width == page.viewport_width == 1280
+    view = next(p.stem.split("__", 1)[1] for p in (out / "report" / "tables").glob("equal_error__*.csv"))
+    targets = [c for c in _csv(out, f"equal_error__{view}").columns if re.fullmatch(r"time_\d", c)]
+    assert len(targets) == 4 and any("equal error" in t["title"] for t in page.tables)
+    assert all(t["width"] <= t["box_width"] for t in page.tables), [
+        (t["title"][:60], t["width"], t["box_width"]) for t in page.tables if t["width"] > t["box_width"]
+    ]
 
 
 def test_a_pipeline_row_counts_its_post_pass(run_dir):
