@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -125,8 +126,12 @@ def test_the_report_ranks_by_fetches_when_asked(run_dir, tmp_path, capsys):
     assert main(["report", str(run_dir), "--cost", "fetches", "--out", str(tmp_path / "f")]) == 0
     md = (tmp_path / "f" / "report.md").read_text()
     assert "Cost axis: texture fetches per hit pixel" in md and "fetches/px" in md
-    # the budgets are powers of two around the counts: hbao 2 x 2 reads 1 + 4 depth and 1 normal texel
-    assert "budget (fetches/px)" in md and ("| <= 4 |" in md or "| <= 8 |" in md)
+    # the budgets are powers of two from the first at or above the cheapest setting's count (the rule of
+    # docs/reports.md, "Cost axes"), worked out here from the stored rows' counts
+    table = pd.read_parquet(run_dir / "results.parquet")
+    cheapest = float(table.loc[table["status"].eq("ok"), "fetches_px_mean"].min())
+    lowest = 2.0 ** math.ceil(math.log2(cheapest))
+    assert "budget (fetches/px)" in md and f"| <= {lowest:g} |" in md
     assert main(["report", str(run_dir), "--out", str(tmp_path / "t")]) == 0
     md = (tmp_path / "t" / "report.md").read_text()
     assert "Time and fetches per pixel" in md and "Cost axis" not in md

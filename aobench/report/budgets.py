@@ -392,11 +392,6 @@ def axis_settings(by_method: dict[str, list[Setting]], axis: CostAxis) -> dict[s
     return out
 
 
-def fetch_settings(by_method: dict[str, list[Setting]]) -> dict[str, list[Setting]]:
-    """:func:`axis_settings` on the fetch axis."""
-    return axis_settings(by_method, FETCH_AXIS)
-
-
 MAX_COUNTED_BUDGETS = 5  # as many as the time budgets: a leaderboard of five budgets fits the 1280-px page
 
 
@@ -466,16 +461,6 @@ def order_disagreements(views: dict[str, dict[str, list[Setting]]], axis: CostAx
                     found.append((math.log(b.time_ms / a.time_ms) + math.log(fa / fb), Disagreement(view, a, b)))
     found.sort(key=lambda x: -x[0])
     return [d for _, d in found]
-
-
-def hypervolume_order(by_method: dict[str, list[Setting]]) -> list[str]:
-    """The methods by their hypervolume on the axis their settings are on (largest first), each with
-    its own view's reference point: the order the equal-cost table's hypervolume column gives."""
-    ref = reference_point(by_method)
-    if ref is None:
-        return []
-    volumes = {m: settings_hypervolume(s, ref) for m, s in by_method.items() if s}
-    return sorted(volumes, key=lambda m: (-volumes[m], m))
 
 
 def cheapest_order(by_method: dict[str, list[Setting]], target: float, axis: CostAxis) -> list[tuple[str, float]]:

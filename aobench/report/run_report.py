@@ -462,7 +462,7 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
     counted_axis = verdicts.compared_axis(axis)
     # time and a counted cost side by side (docs/reports.md, "Cost axes"), the report's axis first;
     # the time alone, full width, where no row has a count
-    beside = bu.has_count(a.by_method, counted_axis) and bool(bu.axis_settings(a.by_method, counted_axis))
+    beside = bool(bu.axis_settings(a.by_method, counted_axis))
     half = (doc.TEXT_PX - 30) / 2 if beside else None
     if len(scored):
         title = f"{scene} / {camera}: time against {metric}"
@@ -498,7 +498,7 @@ def view_blocks(run: RunFolder, files: Files, a: ViewAnalysis, scale) -> list:
             paper=paper_time_error,
         )  # fmt: skip
         if beside:
-            count_block = _count_error_figure(run, files, a, counted_axis, half, span)
+            count_block = _count_error_figure(run, files, a, counted_axis, half, flat, span)
             blocks.append(doc.Row([count_block, time_block] if axis.counted else [time_block, count_block]))
         else:
             blocks.append(time_block)
@@ -602,14 +602,14 @@ def _error_span(scored, metric: str, noise_floor: float | None, flat: float) -> 
 
 
 def _count_error_figure(
-    run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.CostAxis, width: float | None, span=None
+    run: RunFolder, files: Files, a: ViewAnalysis, axis: bu.CostAxis, width: float | None, flat: float, span
 ):
     """A view's counted cost (fetches per pixel, static instructions) against error, beside its time
-    figure, on the same error scale (``span``: :func:`_error_span` of the time figure)."""
+    figure: the time figure's flat-image line (``flat``, NaN for none) and error scale (``span``:
+    :func:`_error_span`)."""
     view, view_rows, metric = a.view, a.rows, a.metric
     scene, camera, name = view.scene, view.camera, slug(view.key)
     title = f"{scene} / {camera}: {axis.words} against {metric}"
-    flat = verdicts.flat_baseline(view_rows) if metric == "rmse" else math.nan
     static = (
         " A static count of the compiled fragment shaders (a loop counts once), not the instructions a pixel executes."
         if axis.name == "instructions"

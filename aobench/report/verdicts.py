@@ -489,11 +489,11 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
     flats = {a.view.key: flat_baseline(a.rows) for a in usable}
     kinds = next(iter(verdicts.values())).kinds
     axis = chosen_axis(run)
-    on_fetches = axis.counted  # a counted cost in place of the time (docs/reports.md, "Cost axes")
+    counted = axis.counted  # a counted cost in place of the time (docs/reports.md, "Cost axes")
     # what the report says about the other axis: time against the chosen count (fetches by default),
     # computed on the time axis's settings, the leaderboard's and the equal-cost tables'
-    disagreement = disagreement_text(verdicts, compared_axis(axis), run=run, analyses=usable, suggest=not on_fetches)
-    if on_fetches:
+    disagreement = disagreement_text(verdicts, compared_axis(axis), run=run, analyses=usable, suggest=not counted)
+    if counted:
         import dataclasses
 
         verdicts = {
@@ -539,11 +539,11 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
         if debiased_views
         else ""
     )
-    if on_fetches:
+    if counted:
         blocks.append(doc.Text(AXIS_TEXT[axis.name]))
     if cpu_methods:
         blocks.append(doc.Text(cpu_reason(run, cpu_methods, gl_methods)))
-    devices = None if on_fetches or getattr(run, "mix_gpu_cpu", False) else gpu_cpu_refusal(run, gl_methods)
+    devices = None if counted or getattr(run, "mix_gpu_cpu", False) else gpu_cpu_refusal(run, gl_methods)
     if devices:
         blocks.append(doc.Warning_(devices))
     if disagreement:
@@ -569,7 +569,7 @@ def leaderboard_blocks(run, files: Files, analyses: list, metric: str | None) ->
                 _leaderboard_table(
                     "leaderboard",
                     f"Leaderboard over {len(gl_own)} view(s): each method's own figure within each "
-                    f"{'time' if not on_fetches else axis.words} budget",
+                    f"{'time' if not counted else axis.words} budget",
                     standings,
                     budgets,
                     len(gl_own),
@@ -945,8 +945,8 @@ def _has_corrected(settings: dict[str, list[an.Setting]]) -> bool:
 
 def equal_error_table(run, a, axis: bu.CostAxis | None = None) -> Table | None:
     """Each method's cheapest setting to reach each target error by its own figure, on time and on a
-    counted cost side by side: the fastest median time (with the load-corrected time beside it where
-    the run folder has one) and the least count on ``axis`` (default: the report's when it is counted,
+    counted cost side by side: the fastest median time (with the load-corrected time in brackets in
+    its cell where the run folder has one) and the least count on ``axis`` (default: the report's when it is counted,
     fetches per pixel when it is time), the report's axis first. The count's column is left out where
     no setting of the view has one."""
     axis = axis or chosen_axis(run)
